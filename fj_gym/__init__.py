@@ -36,3 +36,15 @@ def _numba_cache_dir() -> None:
 
 
 _numba_cache_dir()
+
+from .envs import ENV_ID, register_envs  # noqa: E402
+
+register_envs()
+
+
+def __getattr__(name):
+    if name == "TuningProblem":
+        from .tuning_problem import TuningProblem
+
+        return TuningProblem
+    raise AttributeError(f"module 'fj_gym' has no attribute {name!r}")

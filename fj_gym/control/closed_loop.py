@@ -1,16 +1,20 @@
 """The closed loop: plant + adaptive backstepping + PID, compiled end to end.
 
-`run_closed_loop` is a pure function of plain arrays (plant system,
-controller state, reference samples, gains); `simulate_closed_loop` is the
-Python wrapper that builds them and returns a `ClosedLoopTrajectory`.
+The core is `advance_loop(system, nominal, gains, pid, pid_on, state, tick_end)`, a
+pure function of plain arrays (Brax style): it advances one episode's `LoopState`
+in place up to a control tick, so an episode can run whole (tuning) or segment
+by segment with new PID gains per segment (scheduling). `advance_loops` runs a
+batch of them over the cores with numba prange; `run_episodes` is its Python
+entry and `simulate_closed_loop` the one-episode convenience wrapper.
 """
 from __future__ import annotations
 
 import time
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange, typed
 
 from ..dynamics.arm_system import VOLTAGE_INPUT, contact_state, make_arm_system, spring_torque, tool_position
 from ..integrators.genalpha import make_newton_cache, advance, initial_acceleration
@@ -53,64 +57,74 @@ class ClosedLoopTrajectory:
     wall_s: float
 
 
-@njit(cache=True)
-def run_closed_loop(system, coeffs, x, v, nominal, gains, pid_gains, pid_on, ctrl_state, xd, xd_dot, xd_ddot,
-                    tau_pre, dt, units_per_tick, unit, ticks_per_output, max_level, error_atol, newton_tol,
-                    max_newton, divergence_limit):
-    """Compiled closed loop over len(xd) − 1 control ticks (ZOH voltages).
+# Integer counters of a LoopState: next tick to run, output rows written, step-control level,
+# consecutive barrier-breach ticks, status (RUNNING / FINISHED / DIVERGED).
+TICK, ROW, LEVEL, BREACH, STATUS = 0, 1, 2, 3, 4
+RUNNING, FINISHED, DIVERGED = 0, 1, 2
+# Float settings of a LoopState: control period [s], finest step [s], Newton tolerance, divergence limit [rad],
+# diverged-at time [s] (−1 while not diverged).
+DT, UNIT, NEWTON_TOL, DIVERGENCE, DIVERGED_AT = 0, 1, 2, 3, 4
+# Integer settings: finest steps per tick, ticks per output row, finest level, Newton iterations.
+UNITS_PER_TICK, TICKS_PER_OUTPUT, MAX_LEVEL, MAX_NEWTON = 0, 1, 2, 3
 
-    The episode ends early as diverged on a non-finite state or command, a
-    tracking error beyond divergence_limit [rad], a barrier breach lasting
-    BARRIER_BREACH_TICKS ticks, exploding RBF weights, or an integrator failure.
+LoopState = namedtuple("LoopState", [
+    "x", "v", "acc", "a_var", "controller", "newton_cache", "stats", "counters", "reals", "ints",
+    "coeffs", "error_atol", "xd", "xd_dot", "xd_ddot", "tau_pre", "voltage", "diag",
+    "out_t", "out_q", "out_q_dot", "out_tau", "out_voltage", "out_current", "out_force", "out_tool", "out_diag",
+    "out_rows",
+])
+LoopState.__doc__ = """Everything one closed-loop episode carries between segments, as plain arrays.
+
+A pure `advance_loop(system, nominal, gains, pid, pid_on, state, tick_end)` mutates it in place; the
+output buffers (out_*) are preallocated for the whole episode and filled as rows are reached."""
+
+
+@njit(cache=True)
+def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
+    """Run control ticks state.counters[TICK] … tick_end − 1 (ZOH voltages), recording output rows.
+
+    The last reference sample (tick n_ticks) is only controlled and recorded, then the episode is
+    FINISHED. The episode ends early as DIVERGED on a non-finite state or command, a tracking error
+    beyond the divergence limit [rad], a barrier breach lasting BARRIER_BREACH_TICKS ticks, exploding
+    RBF weights, or an integrator failure. Returns the status.
     """
-    n = x.shape[0]
+    counters = state.counters
+    if counters[STATUS] != RUNNING:
+        return counters[STATUS]
+    x, v, acc, a_var = state.x, state.v, state.acc, state.a_var
+    xd, voltage, diag = state.xd, state.voltage, state.diag
+    dt = state.reals[DT]
+    unit = state.reals[UNIT]
+    units_per_tick = state.ints[UNITS_PER_TICK]
+    ticks_per_output = state.ints[TICKS_PER_OUTPUT]
     n_link = system.chain[0].shape[0]
-    n_ticks = xd.shape[0] - 1
-    n_out = n_ticks // ticks_per_output + 1
-    times = np.zeros(n_out)
-    qs = np.zeros((n_out, 6))
-    qds = np.zeros((n_out, 6))
-    taus = np.zeros((n_out, 6))
-    volts = np.zeros((n_out, 6))
-    currents = np.zeros((n_out, 6))
-    forces = np.zeros((n_out, 6))
-    tools = np.zeros((n_out, 3))
-    diags = np.zeros((n_out, 7))
-    rows = np.zeros(n_out, dtype=np.int64)
-    voltage = np.zeros(6)
-    diag = np.zeros(7)
-    stats = np.zeros(4, dtype=np.int64)
-    cache = make_newton_cache(n)
     rev = system.rev_index
-    acc = np.zeros(n)
-    a_var = np.zeros(n)
-    row = 0
-    diverged = False
-    diverged_at = -1.0
-    level = 0
-    breach_run = 0
-    for tick in range(n_ticks + 1):
+    n_ticks = xd.shape[0] - 1
+    last = min(tick_end, n_ticks + 1)
+    for tick in range(counters[TICK], last):
         q = x[rev]
         qd = v[rev]
         current = v[n_link + 6:]
         tau_s = spring_torque(system, x, v)
-        controller_step(nominal, gains, pid_gains, ctrl_state, dt, q, qd, current, tau_s, xd[tick], xd_dot[tick],
-                        xd_ddot[tick], tau_pre[tick], pid_on, voltage, diag)
+        controller_step(nominal, gains, pid_gains, state.controller, dt, q, qd, current, tau_s, xd[tick],
+                        state.xd_dot[tick], state.xd_ddot[tick], state.tau_pre[tick], pid_on, voltage, diag)
         if tick % ticks_per_output == 0:
-            times[row] = tick * dt
-            qs[row] = q
-            qds[row] = qd
-            taus[row] = tau_s
-            volts[row] = voltage
-            currents[row] = current
-            state = contact_state(system, x, v)
-            forces[row] = state[:, 0]
-            tools[row] = tool_position(system, x)
-            diags[row] = diag
-            rows[row] = tick
-            row += 1
+            row = counters[ROW]
+            state.out_t[row] = tick * dt
+            state.out_q[row] = q
+            state.out_q_dot[row] = qd
+            state.out_tau[row] = tau_s
+            state.out_voltage[row] = voltage
+            state.out_current[row] = current
+            state.out_force[row] = contact_state(system, x, v)[:, 0]
+            state.out_tool[row] = tool_position(system, x)
+            state.out_diag[row] = diag
+            state.out_rows[row] = tick
+            counters[ROW] = row + 1
         if tick == n_ticks:
-            break
+            counters[TICK] = tick + 1
+            counters[STATUS] = FINISHED
+            return FINISHED
         finite = True
         worst = 0.0
         for j in range(6):
@@ -119,24 +133,42 @@ def run_closed_loop(system, coeffs, x, v, nominal, gains, pid_gains, pid_on, ctr
                 finite = False
             elif err > worst:
                 worst = err
-        breach_run = breach_run + 1 if diag[6] > 0.0 else 0
+        counters[BREACH] = counters[BREACH] + 1 if diag[6] > 0.0 else 0
         weights_ok = diag[4] <= WEIGHT_LIMIT and diag[5] <= WEIGHT_LIMIT  # False for NaN too
-        if not finite or worst > divergence_limit or breach_run >= BARRIER_BREACH_TICKS or not weights_ok:
-            diverged = True
-            diverged_at = tick * dt
-            break
+        if (not finite or worst > state.reals[DIVERGENCE] or counters[BREACH] >= BARRIER_BREACH_TICKS
+                or not weights_ok):
+            return _diverge(state, tick * dt)
         system.command[:] = voltage
         if tick == 0:
             acc[:] = initial_acceleration(system, 0.0, x, v)
             a_var[:] = acc
-        level = advance(system, coeffs, x, v, acc, a_var, tick * units_per_tick * unit, units_per_tick, unit,
-                        level, max_level, error_atol, newton_tol, max_newton, stats, cache)
+        level = advance(system, state.coeffs, x, v, acc, a_var, tick * units_per_tick * unit, units_per_tick,
+                        unit, counters[LEVEL], state.ints[MAX_LEVEL], state.error_atol, state.reals[NEWTON_TOL],
+                        state.ints[MAX_NEWTON], state.stats, state.newton_cache)
         if level < 0:
-            diverged = True
-            diverged_at = (tick + 1) * dt
-            break
-    return (times[:row], qs[:row], qds[:row], taus[:row], volts[:row], currents[:row], forces[:row], tools[:row],
-            diags[:row], rows[:row], stats, diverged, diverged_at)
+            return _diverge(state, (tick + 1) * dt)
+        counters[LEVEL] = level
+        counters[TICK] = tick + 1
+    return counters[STATUS]
+
+
+@njit(cache=True)
+def _diverge(state, t):
+    state.counters[STATUS] = DIVERGED
+    state.reals[DIVERGED_AT] = t
+    return DIVERGED
+
+
+@njit(cache=True, parallel=True)
+def advance_loops(systems, nominals, gains, pid_gains, pid_on, states, tick_end):
+    """`advance_loop` for a batch, one episode per thread (numba prange).
+
+    systems, nominals, states: typed Lists; gains (N, n_gains); pid_gains (N, 6, 3); pid_on (N,) bool;
+    tick_end (N,) int. Each episode touches only its own arrays, so the result is bitwise the same as
+    running them one by one."""
+    for i in prange(len(states)):
+        k = np.int64(i)  # typed-List indices are signed
+        advance_loop(systems[k], nominals[k], gains[k], pid_gains[k], pid_on[k], states[k], tick_end[k])
 
 
 def pid_gain_matrix(pid_gains) -> np.ndarray:
@@ -153,38 +185,126 @@ def pid_gain_matrix(pid_gains) -> np.ndarray:
     return gains
 
 
-def simulate_closed_loop(plant_arm, nominal_arm, reference, q0, pid_gains=None, gains: ControllerGains | None = None,
-                         impact=None, step: StepControl | None = None, output_period: float = 1e-3,
-                         control_period: float = 1e-3) -> ClosedLoopTrajectory:
-    """Run one closed-loop episode.
+@dataclass
+class Episode:
+    """One closed-loop episode: the plant system, the controller's nominal model, the controller
+    settings array and the LoopState. Advance it (alone or batched) with `run_episodes`."""
 
-    reference: object with arrays xd, xd_dot, xd_ddot, tau_pre of shape (n_ticks + 1, 6), sampled at the
-    control period. pid_gains None runs without the PID loop.
+    system: object
+    nominal: object
+    gains: np.ndarray
+    state: LoopState
+
+    @property
+    def n_ticks(self) -> int:
+        return int(self.state.xd.shape[0] - 1)
+
+    @property
+    def tick(self) -> int:
+        """Next control tick to run."""
+        return int(self.state.counters[TICK])
+
+    @property
+    def status(self) -> int:
+        return int(self.state.counters[STATUS])
+
+    @property
+    def done(self) -> bool:
+        return self.status != RUNNING
+
+    @property
+    def rows(self) -> int:
+        return int(self.state.counters[ROW])
+
+
+def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains | None = None, impact=None,
+                 step: StepControl | None = None, output_period: float = 1e-3,
+                 control_period: float = 1e-3) -> Episode:
+    """Build an episode at tick 0, journals seated (see `seated_state`).
+
+    reference: object with arrays xd, xd_dot, xd_ddot, tau_pre of shape (n_ticks + 1, 6), sampled at
+    the control period [s]; output rows are recorded every output_period [s].
     """
     gains = gains or ControllerGains()
     step = step or StepControl()
-    pid_on = pid_gains is not None
-    pid = pid_gain_matrix(pid_gains) if pid_on else np.zeros((6, 3))
     system = make_arm_system(plant_arm, VOLTAGE_INPUT, impact)
     x, v, _, _ = seated_state(plant_arm, q0, system)
-    nominal = make_nominal_model(nominal_arm)
     control_period = positive_period(control_period, "control_period")
     units_per_tick, unit = step.units_per_period(control_period)
     ticks_per_output = whole_multiple(output_period, control_period, "output_period", "control_period")
     arrays = [np.ascontiguousarray(getattr(reference, name), dtype=float)
               for name in ("xd", "xd_dot", "xd_ddot", "tau_pre")]
+    n_ticks = arrays[0].shape[0] - 1
+    if n_ticks < 1 or any(a.shape != (n_ticks + 1, 6) for a in arrays):
+        raise ValueError(f"reference arrays must all have shape (n_ticks + 1, 6) with n_ticks >= 1, got "
+                         f"{[a.shape for a in arrays]}")
+    n_out = n_ticks // ticks_per_output + 1
+    n = x.shape[0]
+    state = LoopState(
+        x=x.copy(), v=v.copy(), acc=np.zeros(n), a_var=np.zeros(n), controller=initial_controller_state(),
+        newton_cache=make_newton_cache(n), stats=np.zeros(4, dtype=np.int64),
+        counters=np.zeros(5, dtype=np.int64), reals=np.array([control_period, unit, step.newton_tol,
+                                                                DIVERGENCE_LIMIT_RAD, -1.0]),
+        ints=np.array([units_per_tick, ticks_per_output, step.max_level, step.max_newton], dtype=np.int64),
+        coeffs=step.coefficient_array(), error_atol=step.error_weights(system), xd=arrays[0], xd_dot=arrays[1],
+        xd_ddot=arrays[2], tau_pre=arrays[3], voltage=np.zeros(6), diag=np.zeros(N_DIAGNOSTICS),
+        out_t=np.zeros(n_out), out_q=np.zeros((n_out, 6)), out_q_dot=np.zeros((n_out, 6)),
+        out_tau=np.zeros((n_out, 6)), out_voltage=np.zeros((n_out, 6)), out_current=np.zeros((n_out, 6)),
+        out_force=np.zeros((n_out, 6)), out_tool=np.zeros((n_out, 3)), out_diag=np.zeros((n_out, N_DIAGNOSTICS)),
+        out_rows=np.zeros(n_out, dtype=np.int64))
+    return Episode(system, make_nominal_model(nominal_arm), gains.array(), state)
+
+
+def run_episodes(episodes, pid_gains, pid_on, tick_end=None) -> float:
+    """Advance every episode to its tick_end (default: the end) in one compiled, thread-parallel call.
+
+    pid_gains: (N, 6, 3) gain matrices (see `pid_gain_matrix`); pid_on: (N,) bools; tick_end: None,
+    an int, or (N,) ints. Episodes already finished or diverged are left as they are. Returns the
+    wall time of the call [s].
+    """
+    count = len(episodes)
+    if count == 0:
+        return 0.0
+    pid = np.ascontiguousarray(pid_gains, dtype=float).reshape(count, 6, 3)
+    on = np.ascontiguousarray(pid_on, dtype=np.bool_).reshape(count)
+    if tick_end is None:
+        ends = np.array([e.n_ticks + 1 for e in episodes], dtype=np.int64)
+    else:
+        ends = np.broadcast_to(np.asarray(tick_end, dtype=np.int64), (count,)).copy()
+    gains = np.ascontiguousarray(np.stack([e.gains for e in episodes]))
+    systems = typed.List([e.system for e in episodes])
+    nominals = typed.List([e.nominal for e in episodes])
+    states = typed.List([e.state for e in episodes])
     started = time.perf_counter()
-    (times, qs, qds, taus, volts, currents, forces, tools, diags, rows, stats, diverged,
-     diverged_at) = run_closed_loop(system, step.coefficient_array(), x, v, nominal, gains.array(), pid, pid_on,
-                                    initial_controller_state(), *arrays, control_period, units_per_tick, unit,
-                                    ticks_per_output, step.max_level, step.error_weights(system), step.newton_tol,
-                                    step.max_newton, DIVERGENCE_LIMIT_RAD)
-    wall = time.perf_counter() - started
+    advance_loops(systems, nominals, gains, pid, on, states, ends)
+    return time.perf_counter() - started
+
+
+def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTrajectory:
+    """The decimated output recorded so far, as a ClosedLoopTrajectory (copies)."""
+    state, system = episode.state, episode.system
+    row = episode.rows
+    rows = state.out_rows[:row].copy()
     count = min(int(system.event_count[0]), system.event_log.shape[0])
+    diags = state.out_diag[:row].copy()
     return ClosedLoopTrajectory(
-        t=times, q=qs, q_dot=qds, x_d=arrays[0][rows], spring_torque=taus, tau_pre=arrays[3][rows], voltage=volts,
-        current=currents, normal_force=forces, tool_position=tools, diagnostics=diags,
+        t=state.out_t[:row].copy(), q=state.out_q[:row].copy(), q_dot=state.out_q_dot[:row].copy(),
+        x_d=state.xd[rows], spring_torque=state.out_tau[:row].copy(), tau_pre=state.tau_pre[rows],
+        voltage=state.out_voltage[:row].copy(), current=state.out_current[:row].copy(),
+        normal_force=state.out_force[:row].copy(), tool_position=state.out_tool[:row].copy(), diagnostics=diags,
         contact_events=system.contact_events.copy(), contact_onsets=system.event_log[:count].copy(),
         peak_contact_force=system.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
-        diverged=bool(diverged), diverged_at_s=float(diverged_at), steps=int(stats[0]),
-        rejected_steps=int(stats[1]), wall_s=wall)
+        diverged=episode.status == DIVERGED, diverged_at_s=float(state.reals[DIVERGED_AT]),
+        steps=int(state.stats[0]), rejected_steps=int(state.stats[1]), wall_s=wall_s)
+
+
+def simulate_closed_loop(plant_arm, nominal_arm, reference, q0, pid_gains=None, gains: ControllerGains | None = None,
+                         impact=None, step: StepControl | None = None, output_period: float = 1e-3,
+                         control_period: float = 1e-3) -> ClosedLoopTrajectory:
+    """Run one closed-loop episode to its end (see `make_episode`). pid_gains None runs without the PID loop."""
+    pid_on = pid_gains is not None
+    pid = pid_gain_matrix(pid_gains) if pid_on else np.zeros((6, 3))
+    episode = make_episode(plant_arm, nominal_arm, reference, q0, gains, impact, step, output_period,
+                           control_period)
+    wall = run_episodes([episode], pid[None], [pid_on])
+    return trajectory(episode, wall)

@@ -3,21 +3,46 @@
 The cost normalises by the same scenario run without PID (SPEC §4); that
 baseline, and the clearance-free run that the tool deviation is measured
 against, are deterministic and cached per (scenario, controller, step).
+Batches of scenarios get their missing baselines in one parallel call
+(`prepare_baselines`), so a vector env with randomized scenarios pays for
+them at the speed of the batch.
 """
 from __future__ import annotations
 
-from functools import lru_cache
+from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..sim.stepping import StepControl
 from .backstepping import ControllerGains
-from .closed_loop import ClosedLoopTrajectory, pid_gain_matrix, simulate_closed_loop
+from .closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
+                          simulate_closed_loop, trajectory)
 from .metrics import CostWeights, EpisodeMetrics, electrical_energy, settling_time, torque_ripple
 from .scenario import Scenario, reference
 
 DEFAULT_GAINS = ControllerGains()
 DEFAULT_STEP = StepControl()
+BASELINE_CACHE_SIZE = 256
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """The no-PID run of a scenario, which J is normalised by.
+
+    ripple_Nm A⁰_j (6,) [N·m]; settling_s T⁰_j (6,) [s]; rms_Nm RMS of e_τ,j over the whole
+    episode (6,) [N·m]; tool_reference the clearance-free tool path (k, 3) [m];
+    tracking_rms_rad RMS of q − x_d (6,) [rad].
+    """
+
+    ripple_Nm: np.ndarray
+    settling_s: np.ndarray
+    rms_Nm: np.ndarray
+    tool_reference: np.ndarray
+    tracking_rms_rad: np.ndarray
+
+
+_BASELINES: OrderedDict = OrderedDict()
 
 
 def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
@@ -28,23 +53,82 @@ def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DE
                                 gains, scenario.impact(), step, control_period=scenario.control_period_s)
 
 
+def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP,
+                  plant_overrides: dict | None = None) -> Episode:
+    """An Episode of the scenario at tick 0, ready for `run_episodes`."""
+    plant = scenario.arm(**(plant_overrides or {}))
+    return make_episode(plant, scenario.nominal_arm(), reference(scenario), scenario.q0, gains, scenario.impact(),
+                        step, control_period=scenario.control_period_s)
+
+
 def torque_error(traj: ClosedLoopTrajectory) -> np.ndarray:
     """e_τ = τ_s − τ_pre [N·m], (k, 6)."""
     return traj.spring_torque - traj.tau_pre
 
 
-@lru_cache(maxsize=64)
-def baseline(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP):
-    """(ripple A⁰ (6,), settling T⁰_j (6,), clearance-free tool path (k, 3)) of the no-PID runs,
-    or None when the no-PID run itself diverges (then every episode is scored as diverged)."""
-    untuned = run_scenario(scenario, None, gains, step)
+def _baseline_from(scenario: Scenario, untuned: ClosedLoopTrajectory, ideal: ClosedLoopTrajectory):
     if untuned.diverged:
         return None
     error = torque_error(untuned)
     ripple, _ = torque_ripple(error, untuned.t, scenario.impact_time_s)
     settling, _ = settling_time(error, untuned.t, scenario.impact_time_s)
-    ideal = run_scenario(scenario.replace(clearance_mm=np.zeros(6)), None, gains, step)
-    return ripple, settling, ideal.tool_position
+    rms = np.sqrt(np.mean(error ** 2, axis=0))
+    tracking = np.sqrt(np.mean((untuned.q - untuned.x_d) ** 2, axis=0))
+    return Baseline(ripple, settling, rms, ideal.tool_position, tracking)
+
+
+def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP) -> list:
+    """Baselines of several scenarios; the uncached ones are simulated in one parallel batch.
+
+    Returns a list of `Baseline` or None (None: the no-PID run of that scenario diverges, so every
+    episode of it is scored as diverged).
+    """
+    keys = [(s, gains, step) for s in scenarios]
+    missing = list(dict.fromkeys(k for k in keys if k not in _BASELINES))
+    if missing:
+        episodes = []
+        for scenario, _, _ in missing:
+            episodes.append(start_episode(scenario, gains, step))
+            episodes.append(start_episode(scenario.replace(clearance_mm=np.zeros(6)), gains, step))
+        run_episodes(episodes, np.zeros((len(episodes), 6, 3)), np.zeros(len(episodes), dtype=bool))
+        for index, key in enumerate(missing):
+            untuned, ideal = trajectory(episodes[2 * index]), trajectory(episodes[2 * index + 1])
+            _BASELINES[key] = _baseline_from(key[0], untuned, ideal)
+            while len(_BASELINES) > BASELINE_CACHE_SIZE:
+                _BASELINES.popitem(last=False)
+    out = []
+    for key in keys:
+        _BASELINES.move_to_end(key)
+        out.append(_BASELINES[key])
+    return out
+
+
+def baseline(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP):
+    """The `Baseline` of one scenario (cached), or None when its no-PID run diverges."""
+    return prepare_baselines([scenario], gains, step)[0]
+
+
+def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baseline | None,
+          weights: CostWeights | None = None) -> EpisodeMetrics:
+    """Metrics and cost J of a finished (or diverged) run. Never raises for a diverging run: it gets
+    the finite penalty and diverged=True."""
+    reason = f"diverged at t = {traj.diverged_at_s:.3f} s" if traj.diverged else ""
+    if normalisation is None:
+        # No finite J without a baseline: the row is kept, scored as diverged.
+        ripple0, settling0, tool_reference = np.ones(6), np.ones(6), traj.tool_position
+        reason = reason or "the no-PID baseline of this scenario and controller diverged"
+    else:
+        ripple0, settling0 = normalisation.ripple_Nm, normalisation.settling_s
+        tool_reference = normalisation.tool_reference
+    k = min(len(traj.t), len(tool_reference))
+    return EpisodeMetrics.from_signals(
+        torque_error(traj), traj.t, scenario.impact_time_s, ripple0, settling0, weights,
+        q=traj.q, x_d=traj.x_d, tool=traj.tool_position[:k], tool_reference=tool_reference[:k],
+        barrier_violations=traj.barrier_violations, peak_contact_force_N=traj.peak_contact_force,
+        contact_events=traj.contact_events, energy_J=electrical_energy(traj.voltage, traj.current, traj.t),
+        diverged=bool(reason), diverged_reason=reason,
+        extra={"wall_s": traj.wall_s, "steps": traj.steps, "max_z1_rad": float(traj.diagnostics[:, 0].max()),
+               "max_z2_rad_s": float(traj.diagnostics[:, 1].max())})
 
 
 def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
@@ -55,19 +139,4 @@ def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAUL
         pid_gains = pid_gain_matrix(pid_gains)
     normalisation = baseline(scenario, gains, step)
     traj = run_scenario(scenario, pid_gains, gains, step, plant_overrides)
-    reason = f"diverged at t = {traj.diverged_at_s:.3f} s" if traj.diverged else ""
-    if normalisation is None:
-        # No finite J without a baseline: the row is kept, scored as diverged.
-        normalisation = (np.ones(6), np.ones(6), traj.tool_position)
-        reason = reason or "the no-PID baseline of this scenario and controller diverged"
-    ripple0, settling0, tool_reference = normalisation
-    k = min(len(traj.t), len(tool_reference))
-    metrics = EpisodeMetrics.from_signals(
-        torque_error(traj), traj.t, scenario.impact_time_s, ripple0, settling0, weights,
-        q=traj.q, x_d=traj.x_d, tool=traj.tool_position[:k], tool_reference=tool_reference[:k],
-        barrier_violations=traj.barrier_violations, peak_contact_force_N=traj.peak_contact_force,
-        contact_events=traj.contact_events, energy_J=electrical_energy(traj.voltage, traj.current, traj.t),
-        diverged=bool(reason), diverged_reason=reason,
-        extra={"wall_s": traj.wall_s, "steps": traj.steps, "max_z1_rad": float(traj.diagnostics[:, 0].max()),
-               "max_z2_rad_s": float(traj.diagnostics[:, 1].max())})
-    return metrics, traj
+    return score(scenario, traj, normalisation, weights), traj

@@ -119,6 +119,8 @@ class Scenario:
         periods_s: sinusoid periods P_j (6,) [s].
         phases_rad: sinusoid phases φ_j (6,) [rad].
         ramp_s: ramp-in window T_r [s], 0 < T_r ≤ impact_time_s.
+        friction_scale: multiplies the plant's journal friction coefficients μ_s, μ_d [-]
+            (1 = the model defaults, 0 = frictionless contact); the nominal model has no friction.
         seed: seed for the episode's random draws (sensor noise, ...).
     """
 
@@ -137,6 +139,7 @@ class Scenario:
     periods_s: np.ndarray = DEFAULT_PERIODS
     phases_rad: np.ndarray = DEFAULT_PHASES
     ramp_s: float = 0.5
+    friction_scale: float = 1.0
     seed: int = 0
 
     def __post_init__(self):
@@ -148,7 +151,7 @@ class Scenario:
         for name, length in _ARRAY_FIELDS.items():
             put(name, _array(getattr(self, name), name, length, scalar_ok=(length == N_JOINTS)))
         for name in ("duration_s", "control_period_s", "payload_kg", "nominal_payload_kg", "impact_time_s",
-                     "impact_duration_s", "impact_peak_N", "ramp_s"):
+                     "impact_duration_s", "impact_peak_N", "ramp_s", "friction_scale"):
             put(name, _scalar(getattr(self, name), name))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed: expected a nonnegative integer, got {self.seed!r}")
@@ -165,7 +168,7 @@ class Scenario:
         if np.any(self.clearance_mm < 0):
             j = int(np.argmax(self.clearance_mm < 0))
             raise ValueError(f"clearance_mm: must be >= 0 (joint {j + 1}: {self.clearance_mm[j]})")
-        for name in ("payload_kg", "nominal_payload_kg", "impact_peak_N"):
+        for name in ("payload_kg", "nominal_payload_kg", "impact_peak_N", "friction_scale"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name}: must be >= 0 (got {getattr(self, name)})")
         if not 0 < self.impact_time_s < self.duration_s:
@@ -240,7 +243,11 @@ class Scenario:
         for name in ("clearance_mm", "payload_kg"):
             if name in overrides:
                 raise ValueError(f"{name}: set it on the Scenario, not as an arm override")
-        return paper_arm(clearance_mm=self.clearance_mm, payload_kg=self.payload_kg, **overrides)
+        arm = paper_arm(clearance_mm=self.clearance_mm, payload_kg=self.payload_kg, **overrides)
+        if self.friction_scale != 1.0:
+            arm = arm.replace(mu_static=arm.mu_static * self.friction_scale,
+                              mu_dynamic=arm.mu_dynamic * self.friction_scale)
+        return arm
 
     def nominal_arm(self, **overrides):
         """The controller's nominal model: the same links (masses, COMs, inertias),
@@ -460,7 +467,8 @@ def make_scenario(name: str = "paper", **overrides) -> Scenario:
 
 
 # ------------------------------------------------------------ randomization
-RANDOMIZABLE = ("clearance_mm", "payload_kg", "impact_peak_N", "impact_time_s", "impact_duration_s")
+RANDOMIZABLE = ("clearance_mm", "payload_kg", "impact_peak_N", "impact_time_s", "impact_duration_s",
+                "friction_scale")
 
 
 def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Scenario:

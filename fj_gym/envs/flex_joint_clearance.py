@@ -1,0 +1,432 @@
+"""`FlexJointClearance-v0`: tune the PID torque loop of a flexible-joint arm with joint clearance."""
+from __future__ import annotations
+
+import numpy as np
+import gymnasium as gym
+from gymnasium import spaces
+
+from ..control.closed_loop import pid_gain_matrix, run_episodes, trajectory
+from ..control.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
+from ..control.metrics import CostWeights, EpisodeMetrics
+from . import features
+from .options import check_options, apply_options, resolve_scenario
+from .render import draw, to_rgb
+
+#: The paper's search box for [Kp, Ki, Kd] (SPEC §3.3).
+GAIN_LOW = np.array([-20.0, -30.0, -30.0])
+GAIN_HIGH = np.array([20.0, 30.0, 30.0])
+MODES = ("tuning", "scheduling")
+DEFAULT_SEGMENT_S = 0.05
+
+
+class FlexJointClearanceEnv(gym.Env):
+    r"""
+    ## Description
+
+    A 6-DOF flexible-joint arm with radial clearance in every revolute joint
+    (Lankarani–Nikravesh contact, stick–slip friction, generalized-α
+    integration) follows a multi-joint reference under adaptive backstepping
+    control with RBF networks and barrier Lyapunov functions. A discrete PID
+    loop on the joint-torque error e_τ = τ_pre − τ_s (T_s = 1 ms) corrects the
+    torque demand; **the action is that PID's gain vector**. A tool impact
+    (default 200 N for 10 ms at t = 3 s) excites the clearances. The task is to
+    choose gains that minimise the torque ripple and the settling time after
+    the impact (SPEC §4).
+
+    Two modes:
+
+    * `mode="tuning"` (default): one `step` is one whole closed-loop episode
+      with the given gains (`terminated=True` after it). This is the black-box
+      problem every tuner (fish swarm, PSO, CMA-ES, RL as a tuner) solves.
+    * `mode="scheduling"`: the action sets the gains for the next control
+      segment (`segment_s`, default 50 ms); the episode ends at the scenario's
+      end. A sequential MDP for RL.
+
+    ## Action Space
+
+    | mode | shape | meaning | bounds |
+    |------|-------|---------|--------|
+    | shared (default) | `(3,)` | `[Kp, Ki, Kd]` for all joints | Kp ∈ [−20, 20], Ki ∈ [−30, 30], Kd ∈ [−30, 30] |
+    | `per_joint=True` | `(18,)` | `[Kp₁, Ki₁, Kd₁, …, Kp₆, Ki₆, Kd₆]` | the same box per joint |
+    | `normalize_actions=True` | same | [−1, 1] mapped affinely onto the box | [−1, 1] |
+
+    `float32` Box. Any real numeric dtype is accepted and cast to float64.
+    Non-finite values, a wrong shape or a non-numeric dtype raise `ValueError`.
+    Values outside the box are clipped into it and `info["action_clipped"]`
+    is True. **For stable-baselines3 use `normalize_actions=True`** (SB3
+    expects a symmetric [−1, 1] box; `gymnasium.wrappers.RescaleAction` does the
+    same from the outside).
+
+    ## Observation Space
+
+    `float32` Box; every entry has finite bounds and is clipped into them (never NaN).
+
+    | index | tuning mode | scheduling mode |
+    |-------|-------------|-----------------|
+    | 0–5 | clearance per joint [mm], [0, 5] | same |
+    | 6 | payload [kg], [0, 10] | same |
+    | 7 | impact time / episode length, [0, 1] | same |
+    | 8 | impact peak [kN], [0, 2] | same |
+    | 9 | friction scale, [0, 5] | same |
+    | 10–15 | log₁₀ torque ripple A_j [N·m], [−6, 4] | segment RMS(e_τ,j) / no-PID RMS, [0, 100] |
+    | 16–21 | settling time / post-impact window, [0, 1] | segment max\|e_τ,j\| / (2A⁰_j), [0, 100] |
+    | 22–27 | log₁₀ RMS tracking error [rad], [−9, 1] | log₁₀ segment RMS tracking error [rad], [−9, 1] |
+    | 28 | diverged flag {0, 1} | current gains normalised to [−1, 1] (3 or 18 entries) |
+    | last | – | elapsed time / episode length, [0, 1] |
+
+    In tuning mode the observation returned by `reset` carries the response
+    features of the scenario's no-PID run, and the one returned by `step` those
+    of the run with the chosen gains. In scheduling mode `reset` returns zero
+    segment statistics and zero (centre-of-box) gains.
+
+    ## Rewards
+
+    * tuning: `reward = −J`, the cost of SPEC §4:
+      J = w_A Σ_j A_j/A⁰_j + w_T max_j T_s,j/T⁰ + penalties, normalised by the
+      same scenario without PID (J = 7 means "no better than untuned"). A
+      diverged run gets −1000 (finite) and `info["diverged"] = True`.
+    * scheduling: `reward = −c_k`, c_k = (T_seg/T) Σ_j RMS_k(e_τ,j)/RMS⁰_j, the
+      ripple term spread over the segments (≤ 6 summed over a no-PID episode).
+      A divergence ends the episode with −1000. The final step's
+      `info["episode_metrics"]` holds the whole episode's metrics and J (not
+      `info["episode"]`, which Gymnasium's and SB3's episode statistics own).
+
+    ## Starting State
+
+    The arm rests at the reference start pose x_d(0) with every journal
+    seated at its static Hertz penetration under gravity; the controller's
+    RBF weights and PID state are zero. The scenario is set by the constructor
+    keywords and `reset(options=...)` (below); with `randomize`, the ranges are
+    drawn from the env's `np_random` at each reset.
+
+    ## Episode End
+
+    tuning: after one step (`terminated=True`). scheduling: at the scenario's
+    end, or at a divergence (non-finite state, |q − x_d| > 1 rad, a barrier
+    breach of 100 ms, exploding adaptation, integrator failure), both with
+    `terminated=True`. `truncated` is always False (wrap in `TimeLimit` to cut).
+
+    ## Arguments
+
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | `scenario` | `"paper"` | a registered scenario name (`paper`, `short`, `clearance-0` … `clearance-0.5`) or a `Scenario` |
+    | `mode` | `"tuning"` | `"tuning"` or `"scheduling"` |
+    | `per_joint` | `False` | 18-D per-joint gains instead of 3-D shared gains |
+    | `normalize_actions` | `False` | action space [−1, 1] mapped onto the gain box |
+    | `segment_s` | `0.05` | scheduling segment [s], a whole number of 1 ms control ticks |
+    | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
+    | `render_mode` | `None` | `"rgb_array"` or `"human"` |
+    | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
+
+    Reset options: `clearance_mm` (one number or 6, [0, 5] mm), `payload_kg`
+    ([0, 10]), `impact_time_s` (in (0, T)), `impact_peak_N` ([0, 2000]),
+    `impact_duration_s` ([1e-3, 0.1]), `impact_direction` (3-vector),
+    `friction_scale` ([0, 5]) and `randomize`, a dict `{key: (lo, hi)}` over
+    `clearance_mm`, `payload_kg`, `impact_peak_N`, `impact_time_s`,
+    `impact_duration_s`, `friction_scale`. A bad key or value raises
+    `ValueError` naming the key.
+
+    ```python
+    import gymnasium as gym
+    import fj_gym  # registers the env
+    env = gym.make("FlexJointClearance-v0", scenario="short")
+    obs, info = env.reset(seed=0, options={"clearance_mm": 0.5})
+    obs, reward, terminated, truncated, info = env.step([10.0, 23.0, 25.0])
+    ```
+
+    ## Info
+
+    tuning: every metric of the episode (`cost`, `ripple_Nm`, `ripple_Nmm`,
+    `ripple_rms_Nm`, `settling_s`, `never_settled`, `tracking_max_rad`,
+    `tracking_rms_rad`, `tool_deviation_max_mm`, `barrier_violations`,
+    `peak_contact_force_N`, `contact_events`, `energy_J`, `diverged`,
+    `diverged_reason`, `steps`, `max_z1_rad`, `max_z2_rad_s`), plus `gains`
+    (the applied box gains), `action_clipped` and `scenario`. Metrics that a
+    diverged run cannot have are +inf, never NaN. Wall time is not in `info`
+    (it would break determinism).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
+
+    def __init__(self, scenario="paper", mode: str = "tuning", per_joint: bool = False,
+                 normalize_actions: bool = False, segment_s: float = DEFAULT_SEGMENT_S,
+                 weights: CostWeights | None = None, render_mode: str | None = None, clearance_mm=None,
+                 payload_kg=None, impact_time_s=None, impact_peak_N=None, impact_duration_s=None,
+                 impact_direction=None, friction_scale=None, randomize=None):
+        self._base = resolve_scenario(scenario)
+        if mode not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
+        for name, flag in (("per_joint", per_joint), ("normalize_actions", normalize_actions)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"{name}: expected a bool, got {flag!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected None or one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
+        if weights is not None and not isinstance(weights, CostWeights):
+            raise ValueError(f"weights: expected a CostWeights, got {type(weights).__name__}")
+        self.mode = mode
+        self.per_joint = bool(per_joint)
+        self.normalize_actions = bool(normalize_actions)
+        self.weights = weights or CostWeights()
+        self.render_mode = render_mode
+        self.segment_ticks = self._segment_ticks(segment_s)
+        self._defaults = check_options({"clearance_mm": clearance_mm, "payload_kg": payload_kg,
+                                        "impact_time_s": impact_time_s, "impact_peak_N": impact_peak_N,
+                                        "impact_duration_s": impact_duration_s,
+                                        "impact_direction": impact_direction, "friction_scale": friction_scale,
+                                        "randomize": randomize}, self._base)
+        apply_options(self._base, {k: v for k, v in self._defaults.items() if k != "randomize"}, None)
+        self.gain_dim = 18 if self.per_joint else 3
+        self.gain_low = np.tile(GAIN_LOW, 6 if self.per_joint else 1)
+        self.gain_high = np.tile(GAIN_HIGH, 6 if self.per_joint else 1)
+        if self.normalize_actions:
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(self.gain_dim,), dtype=np.float32)
+        else:
+            self.action_space = spaces.Box(self.gain_low.astype(np.float32), self.gain_high.astype(np.float32),
+                                           dtype=np.float32)
+        layout = features.tuning_layout() if mode == "tuning" else features.scheduling_layout(self.gain_dim)
+        self.observation_names = tuple(entry[0] for entry in layout)
+        low, high = features.bounds(layout)
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._obs_low, self._obs_high = low, high
+        self.scenario = None
+        self._baseline = None
+        self._episode = None
+        self._traj = None
+        self._done = True
+        self._gains = np.zeros(self.gain_dim)
+        self._pending = None
+        self._figure = None
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        scenario = self._begin_reset(seed, options)
+        return self._finish_reset(prepare_baselines([scenario], DEFAULT_GAINS, DEFAULT_STEP)[0])
+
+    def step(self, action):
+        gains, clipped = self.check_action(action)
+        episode, pid, tick_end = self._begin_step(gains, clipped)
+        run_episodes([episode], pid[None], [True], tick_end)
+        return self._finish_step()
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            if self._figure is None:
+                self._figure = plt.figure(figsize=(9.6, 4.8))
+            self._draw(self._figure)
+            self._figure.canvas.draw_idle()
+            plt.pause(0.001)
+            return None
+        from .render import _figure
+
+        figure = _figure()
+        self._draw(figure)
+        return to_rgb(figure)
+
+    def close(self):
+        if self._figure is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)
+            self._figure = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_figure"] = None
+        return state
+
+    # ------------------------------------------------------- action handling
+    def check_action(self, action) -> tuple[np.ndarray, bool]:
+        """(gains in the box (gain_dim,) [-], clipped?) from an action; ValueError on bad input."""
+        array = np.asarray(action)
+        if array.dtype.kind not in "iuf":
+            raise ValueError(f"action must be a real numeric array, got dtype {array.dtype}")
+        if array.shape != (self.gain_dim,):
+            raise ValueError(f"action must have shape ({self.gain_dim},), got {array.shape}")
+        array = array.astype(np.float64)
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"action must be finite, got {array.tolist()}")
+        if self.normalize_actions:
+            clipped = bool(np.any(np.abs(array) > 1.0))
+            array = np.clip(array, -1.0, 1.0)
+            return self.gain_low + 0.5 * (array + 1.0) * (self.gain_high - self.gain_low), clipped
+        clipped = bool(np.any((array < self.gain_low) | (array > self.gain_high)))
+        return np.clip(array, self.gain_low, self.gain_high), clipped
+
+    def normalized(self, gains) -> np.ndarray:
+        """Gains in the box → [−1, 1]."""
+        return 2.0 * (np.asarray(gains, dtype=float) - self.gain_low) / (self.gain_high - self.gain_low) - 1.0
+
+    # ------------------------------------------- split steps (vector env uses them)
+    def _segment_ticks(self, segment_s) -> int:
+        try:
+            seconds = float(segment_s)
+        except (TypeError, ValueError):
+            raise ValueError(f"segment_s: expected a number of seconds, got {segment_s!r}") from None
+        period = self._base.control_period_s
+        ticks = round(seconds / period) if np.isfinite(seconds) else 0
+        if not (0 < seconds <= self._base.duration_s) or abs(ticks * period - seconds) > 1e-9 * max(1.0, seconds):
+            raise ValueError(f"segment_s: must be a whole number of control periods ({period} s) in "
+                             f"(0, {self._base.duration_s}] s, got {segment_s!r}")
+        return int(ticks)
+
+    def _begin_reset(self, seed, options):
+        super().reset(seed=seed)
+        merged = dict(self._defaults)
+        merged.update(check_options(options, self._base))
+        self.scenario = apply_options(self._base, merged, self.np_random)
+        return self.scenario
+
+    def _finish_reset(self, baseline):
+        self._baseline = baseline
+        self._traj = None
+        self._done = False
+        self._gains = np.zeros(self.gain_dim)
+        if self.mode == "scheduling":
+            self._episode = start_episode(self.scenario, DEFAULT_GAINS, DEFAULT_STEP)
+            stats = np.zeros(18)
+            stats[12:] = features.LOG_TRACKING[0]
+            observation = self._observation(stats, np.zeros(self.gain_dim), 0.0)
+        else:
+            self._episode = None
+            observation = self._observation(self._baseline_response())
+        info = {"scenario": self.scenario.name, "baseline_diverged": baseline is None,
+                "baseline_ripple_Nm": np.full(6, np.inf) if baseline is None else baseline.ripple_Nm.copy()}
+        return observation, info
+
+    def _begin_step(self, gains, clipped):
+        """Set up the next run; returns (episode, PID matrix (6, 3), tick_end)."""
+        if self.scenario is None:
+            raise RuntimeError("call reset() before step()")
+        if self._done:
+            raise RuntimeError("the episode has ended; call reset() before step()")
+        self._gains = gains
+        pid = pid_gain_matrix(gains)
+        if self.mode == "tuning":
+            self._episode = start_episode(self.scenario, DEFAULT_GAINS, DEFAULT_STEP)
+            tick_end = self._episode.n_ticks + 1
+        else:
+            tick_end = self._episode.tick + self.segment_ticks
+            if tick_end >= self._episode.n_ticks:
+                tick_end = self._episode.n_ticks + 1
+        self._pending = (self._episode.rows, clipped)
+        return self._episode, pid, tick_end
+
+    def _finish_step(self):
+        first_row, clipped = self._pending
+        self._pending = None
+        if self.mode == "tuning":
+            return self._finish_tuning(clipped)
+        return self._finish_segment(first_row, clipped)
+
+    # ----------------------------------------------------------- internals
+    def _finish_tuning(self, clipped):
+        self._traj = trajectory(self._episode)
+        metrics = score(self.scenario, self._traj, self._baseline, self.weights)
+        self._done = True
+        info = metrics_info(metrics)
+        info.update(gains=self._gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
+        return self._observation(self._response(metrics)), -float(metrics.cost), True, False, info
+
+    def _finish_segment(self, first_row, clipped):
+        episode, scenario = self._episode, self.scenario
+        state = episode.state
+        rows = slice(first_row, episode.rows)
+        ticks = state.out_rows[rows]
+        error = state.out_tau[rows] - state.tau_pre[ticks]
+        tracking = state.out_q[rows] - state.xd[ticks]
+        baseline = self._baseline
+        rms0 = baseline.rms_Nm if baseline is not None else np.ones(6)
+        ripple0 = baseline.ripple_Nm if baseline is not None else np.ones(6)
+        rms_ratio, peak_ratio, log_tracking, rms = features.segment_statistics(error, tracking, rms0, ripple0)
+        elapsed = episode.tick * scenario.control_period_s
+        diverged = episode.status == 2 or baseline is None
+        if diverged:
+            cost = float(self.weights.divergence_penalty)
+        else:
+            segment = len(ticks) * scenario.control_period_s
+            cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s), self.weights.cap)
+        terminated = episode.done or diverged
+        reason = ""
+        if episode.status == 2:
+            reason = f"diverged at t = {state.reals[4]:.3f} s"
+        elif baseline is None:
+            reason = "the no-PID baseline of this scenario and controller diverged"
+        info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),
+                "time_s": float(elapsed), "gains": self._gains.copy(), "action_clipped": clipped,
+                "diverged": bool(diverged), "diverged_reason": reason, "scenario": scenario.name}
+        if terminated:
+            self._done = True
+            self._traj = trajectory(episode)
+            info["episode_metrics"] = metrics_info(score(scenario, self._traj, baseline, self.weights))
+        stats = np.concatenate([rms_ratio, peak_ratio, log_tracking])
+        observation = self._observation(stats, self.normalized(self._gains), elapsed / scenario.duration_s)
+        return observation, -cost, bool(terminated), False, info
+
+    def _baseline_response(self) -> np.ndarray:
+        window = self.scenario.duration_s - self.scenario.impact_time_s
+        if self._baseline is None:
+            return features.response(None, window, np.full(6, np.nan), np.full(6, np.nan), np.full(6, np.nan), True)
+        b = self._baseline
+        return features.response(None, window, b.ripple_Nm, b.settling_s, b.tracking_rms_rad, False)
+
+    def _response(self, metrics: EpisodeMetrics) -> np.ndarray:
+        return features.response(metrics, self.scenario.duration_s - self.scenario.impact_time_s)
+
+    def _observation(self, *parts) -> np.ndarray:
+        vector = np.concatenate([features.descriptor(self.scenario), *[np.atleast_1d(p) for p in parts]])
+        vector = np.where(np.isfinite(vector), vector, self._obs_high)
+        return np.clip(vector.astype(np.float32), self._obs_low, self._obs_high)
+
+    def _draw(self, figure):
+        episode = self._episode
+        if self._traj is not None:
+            traj = self._traj
+        elif episode is not None and episode.rows:
+            traj = trajectory(episode)
+        else:
+            traj = None
+        system = episode.system if episode is not None else None
+        if system is None:
+            system = start_episode(self.scenario or self._base, DEFAULT_GAINS, DEFAULT_STEP).system
+        nominal = _nominal_chain(self.scenario or self._base)
+        if traj is None or len(traj.t) == 0:
+            q = (self.scenario or self._base).q0
+            draw(figure, nominal, system.tool_point, [], np.zeros((0, 6)), np.zeros((0, 6)), q, "no run yet")
+            return
+        title = f"{(self.scenario or self._base).name}: gains {np.round(self._gains, 2).tolist()}"
+        draw(figure, nominal, system.tool_point, traj.t, traj.spring_torque, traj.tau_pre, traj.q[-1], title)
+
+
+def _nominal_chain(scenario):
+    from ..dynamics.build import build_chain
+
+    return build_chain(scenario.nominal_arm(), ideal=True).chain
+
+
+def metrics_info(metrics: EpisodeMetrics) -> dict:
+    """An info dict from EpisodeMetrics: numpy arrays and floats, NaN → +inf, no wall time."""
+    plain = metrics.to_dict()
+    extra = plain.pop("extra", {}) or {}
+    extra.pop("wall_s", None)
+    plain.update(extra)
+    info = {}
+    for key, value in plain.items():
+        if isinstance(value, list):
+            array = np.array([np.inf if v is None else v for v in value])
+            info[key] = array
+        elif value is None:
+            info[key] = float("inf")
+        else:
+            info[key] = value
+    return info

@@ -29,15 +29,34 @@ from __future__ import annotations
 
 import inspect
 
+import numpy as np
 from scipy.optimize import differential_evolution
 
 from optimizers.registry import register
-from optimizers.validation import positive_float, positive_int
+from optimizers.validation import float_in, one_of, positive_int
 
 from .scipy_tuner import RestartingScipyTuner
 
 # scipy >= 1.15 takes a Generator seed as ``rng``; older versions only ``seed``.
 _SEED_KEYWORD = "rng" if "rng" in inspect.signature(differential_evolution).parameters else "seed"
+
+#: scipy's named strategies (a callable strategy is not supported here)
+STRATEGIES = ("best1bin", "best1exp", "rand1bin", "rand1exp", "rand2bin", "rand2exp", "randtobest1bin",
+              "randtobest1exp", "currenttobest1bin", "currenttobest1exp", "best2bin", "best2exp")
+#: scipy's named initialisations (an initial population array is not supported here)
+INITS = ("latinhypercube", "sobol", "halton", "random")
+
+
+def _mutation(mutation):
+    """scipy's rule: F in [0, 2), or a dither range (min, max) with 0 <= min < max < 2."""
+    if np.ndim(mutation) == 0:
+        return float_in("mutation", mutation, 0.0, 2.0, high_open=True)
+    if np.ndim(mutation) != 1 or len(mutation) != 2:
+        raise ValueError(f"mutation must be a number or a (min, max) pair, got {mutation!r}")
+    low, high = (float_in("mutation", value, 0.0, 2.0, high_open=True) for value in mutation)
+    if not low < high:
+        raise ValueError(f"mutation range must satisfy min < max, got {mutation!r}")
+    return (low, high)
 
 
 @register("de")
@@ -47,13 +66,15 @@ class DifferentialEvolution(RestartingScipyTuner):
     def __init__(self, bounds, seed, budget=None, *, strategy: str = "best1bin", popsize: int = 15,
                  mutation=(0.5, 1.0), recombination: float = 0.7, tol: float = 0.01,
                  init: str = "latinhypercube", restarts: bool = True):
-        # Settings must exist before the base class starts the first run.
-        self.strategy = strategy
+        # Settings must exist before the base class starts the first run, and are
+        # checked here: scipy would only complain in the worker, at the first ask().
+        self.strategy = one_of("strategy", strategy, STRATEGIES)
+        # popsize is scipy's multiplier: the population is max(5, popsize * d) members.
         self.popsize = positive_int("popsize", popsize)
-        self.mutation = mutation
-        self.recombination = positive_float("recombination", recombination)
-        self.tol = float(tol)
-        self.init = init
+        self.mutation = _mutation(mutation)
+        self.recombination = float_in("recombination", recombination, 0.0, 1.0)
+        self.tol = float_in("tol", tol, 0.0, np.inf)
+        self.init = one_of("init", init, INITS)
         super().__init__(bounds, seed, budget, restarts=restarts)
 
     def _new_run(self):

@@ -42,6 +42,9 @@ class Result:
         Wall-clock seconds of the run loop.
     failed_evaluations : int
         Charged evaluations whose objective raised (recorded with cost +inf).
+    failures : list of (int, (d,) array, str)
+        One entry per failed evaluation: (its evaluation number, the point,
+        the exception text), in the order they were charged.
     """
 
     best_x: np.ndarray | None
@@ -51,6 +54,7 @@ class Result:
     stop: dict = field(default_factory=dict)
     wall_s: float = 0.0
     failed_evaluations: int = 0
+    failures: list = field(default_factory=list)
 
 
 class FunctionProblem:

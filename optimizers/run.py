@@ -51,6 +51,11 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
     ``unseen_mask`` lets cache hits through for free; otherwise every row is
     assumed to cost one), so the budget is never exceeded. The tuner is closed
     at the end, whatever happens.
+
+    A candidate whose objective raised comes back from the problem as a failed
+    evaluation (``info['failed']``, cost +inf): it is charged, told to the
+    tuner as +inf, listed in ``Result.failures`` with its error, and the run
+    goes on.
     """
     problem_bounds = np.asarray(problem.bounds, dtype=float)
     if problem_bounds.shape != tuner.bounds.shape or not np.array_equal(problem_bounds, tuner.bounds):
@@ -59,7 +64,7 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
     history: list[tuple[int, float]] = []
     charged = int(problem.evaluations)
     best_x, best_cost = None, np.inf
-    failed = 0
+    failures: list[tuple[int, np.ndarray, str]] = []
     stalled = 0
     reasons: dict = {}
     try:
@@ -85,7 +90,8 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
                     continue
                 new_in_batch += 1
                 charged += 1
-                failed += bool(info.get("failed", False))
+                if info.get("failed", False):
+                    failures.append((charged, batch[row].copy(), str(info.get("error"))))
                 if best_x is None or cost < best_cost:
                     best_x, best_cost = batch[row].copy(), float(cost)
                 history.append((charged, best_cost))
@@ -105,7 +111,8 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
         history=history,
         stop=dict(reasons),
         wall_s=time.perf_counter() - start,
-        failed_evaluations=failed,
+        failed_evaluations=len(failures),
+        failures=failures,
     )
 
 

@@ -20,12 +20,17 @@ def as_bounds(bounds) -> np.ndarray:
     array = np.asarray(bounds, dtype=float)
     if array.ndim != 2 or array.shape[1] != 2 or array.shape[0] < 1:
         raise ValueError(f"bounds must have shape (d, 2) with d >= 1, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError("bounds must be finite")
+    not_finite = np.flatnonzero(~np.all(np.isfinite(array), axis=1))
+    if not_finite.size:
+        raise ValueError(
+            f"bounds must be finite (no NaN or inf); rows {not_finite.tolist()} are not: "
+            f"{array[not_finite].tolist()}"
+        )
     inverted = np.flatnonzero(array[:, 0] >= array[:, 1])
     if inverted.size:
         raise ValueError(
-            f"bounds must satisfy lower < upper in every row; rows {inverted.tolist()} do not"
+            f"bounds must satisfy lower < upper in every row; rows {inverted.tolist()} do not: "
+            f"{array[inverted].tolist()}"
         )
     return array
 
@@ -61,6 +66,19 @@ def positive_float(name: str, value) -> float:
         raise ValueError(f"{name} must be a positive number, got {value!r}") from None
     if not np.isfinite(number) or number <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return number
+
+
+def float_in(name: str, value, low: float, high: float, *, high_open: bool = False) -> float:
+    """Return ``value`` as a float in [low, high] (or [low, high) with ``high_open``)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    upper_ok = number < high if high_open else number <= high
+    if not (np.isfinite(number) and number >= low and upper_ok):
+        interval = f"[{low:g}, {high:g}{')' if high_open else ']'}"
+        raise ValueError(f"{name} must lie in {interval}, got {value!r}")
     return number
 
 

@@ -258,26 +258,14 @@ def test_behaviour_counts_cover_every_fish_move():
 # ----------------------------------------------------------------- bad input
 @pytest.mark.parametrize(
     "settings",
-    [dict(n_fish=1), dict(n_fish=0), dict(visual=0.0), dict(visual=-1.0), dict(step=0.0),
-     dict(try_number=0), dict(crowding=0.0), dict(scale="relative"), dict(schedule="async"),
+    [dict(try_number=0), dict(crowding=0.0), dict(scale="relative"), dict(schedule="async"),
      dict(food="raw"), dict(max_generations=0)],
 )
 def test_bad_settings_raise_value_error(settings):
-    with pytest.raises(ValueError):
+    # n_fish, visual, step, budget and bounds: tests/test_optimizers_bad_input.py
+    (setting,) = settings
+    with pytest.raises(ValueError, match=setting):
         make("afsa", bounds=[[-1.0, 1.0]], seed=0, budget=10, **settings)
-
-
-def test_bad_budget_and_bounds_raise_value_error():
-    with pytest.raises(ValueError):
-        make("afsa", bounds=[[-1.0, 1.0]], seed=0, budget=0)
-    with pytest.raises(ValueError):
-        make("afsa", bounds=[[1.0, -1.0]], seed=0, budget=10)
-
-
-@pytest.mark.parametrize("name, settings", [("pso", dict(swarm_size=1)), ("cmaes", dict(popsize=1))])
-def test_population_below_two_is_rejected_by_baselines(name, settings):
-    with pytest.raises(ValueError):
-        make(name, bounds=[[-1.0, 1.0]] * 2, seed=0, budget=10, **settings)
 
 
 def test_afsa_run_survives_failing_candidates():

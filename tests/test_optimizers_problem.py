@@ -95,20 +95,7 @@ def test_points_outside_the_box_are_rejected():
     assert problem.evaluations == 0
 
 
-@pytest.mark.parametrize("budget", [0, -3, 2.5, True])
-def test_bad_budget_is_rejected(budget):
-    with pytest.raises(ValueError):
-        FunctionProblem(sphere, BOX, budget=budget)
-    with pytest.raises(ValueError):
-        optimizers.minimize("random", sphere, BOX, budget, seed=0)
-
-
-@pytest.mark.parametrize("bounds", [[[1.0, -1.0]], [[0.0, 0.0]], [[0.0, np.inf]], [0.0, 1.0]])
-def test_bad_bounds_are_rejected(bounds):
-    with pytest.raises(ValueError):
-        FunctionProblem(sphere, bounds, budget=5)
-    with pytest.raises(ValueError):
-        optimizers.make("random", bounds=bounds, seed=0, budget=5)
+# Bad budgets and bounds: tests/test_optimizers_bad_input.py (every tuner, every door).
 
 
 # ------------------------------------------------------------------- run loop
@@ -170,11 +157,6 @@ def test_stop_reports_budget_from_the_tuners_own_count():
         X = tuner.ask()
         tuner.tell(X, sphere(X))
     assert tuner.stop() == {"budget": 6}
-
-
-def test_bad_seed_is_rejected():
-    with pytest.raises(ValueError):
-        optimizers.make("random", bounds=BOX, seed=-1, budget=5)
 
 
 class CountingOnlyProblem:

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 import optimizers
-from optimizers import FunctionProblem, make, minimize_problem
+from optimizers import AskTellTuner, FunctionProblem, make, minimize_problem
 from optimizers.benchmarks import rastrigin, sphere
 
 REQUIRED = {"afsa", "pso", "de", "cmaes", "nelder-mead", "random", "tpe"}
@@ -106,16 +106,41 @@ def test_seedable(name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_failing_candidates_are_recorded_and_the_run_goes_on(name):
+def test_failing_candidates_are_recorded_and_the_run_goes_on(name, monkeypatch):
+    """A cost function that raises for one candidate: a failed evaluation, and the run goes on.
+
+    The failure is charged to the budget, listed in ``Result.failures`` with its
+    error, told to the tuner as +inf, and the tuner keeps asking.
+    """
     def fragile(X):
         if np.any(X[:, 0] > 2.0):  # a "diverging simulation" region
-            raise FloatingPointError("simulation diverged")
+            raise FloatingPointError(f"simulation diverged at Kp = {X[0, 0]:.6f}")
         return sphere(X, CENTRE)
 
+    told = []
+    original_tell = AskTellTuner.tell
+
+    def spying_tell(self, X, costs):
+        told.append((np.array(X, dtype=float), np.array(costs, dtype=float)))
+        return original_tell(self, X, costs)
+
+    monkeypatch.setattr(AskTellTuner, "tell", spying_tell)
     budget = small_budget(name, 240)
     result = optimizers.minimize(name, fragile, BOX3, budget, seed=5)
-    assert result.evaluations == budget
+    assert result.evaluations == budget, "failed evaluations count against the budget, and the run goes on"
     assert 0 < result.failed_evaluations < budget
+    assert len(result.failures) == result.failed_evaluations
+    for number, x, error in result.failures:
+        assert 1 <= number <= budget and x[0] > 2.0
+        assert error == f"FloatingPointError: simulation diverged at Kp = {x[0]:.6f}"
+    numbers = [number for number, _, _ in result.failures]
+    assert numbers == sorted(set(numbers))
+    # the tuner was told +inf for every failing point and a finite cost for every other one
+    X_told = np.vstack([X for X, _ in told])
+    costs_told = np.concatenate([costs for _, costs in told])
+    failing = X_told[:, 0] > 2.0
+    assert np.all(costs_told[failing] == np.inf) and np.all(np.isfinite(costs_told[~failing]))
+    assert len(told) > 1 and failing.any()
     assert np.isfinite(result.best_cost) and result.best_x[0] <= 2.0
 
 

@@ -13,6 +13,7 @@ import time
 from collections import namedtuple
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numba import njit, prange, typed
 
@@ -276,7 +277,8 @@ def run_episodes(episodes, pid_gains, pid_on, tick_end=None) -> float:
     nominals = typed.List([e.nominal for e in episodes])
     states = typed.List([e.state for e in episodes])
     started = time.perf_counter()
-    advance_loops(systems, nominals, gains, pid, on, states, ends)
+    with numba.parallel_chunksize(1):  # hand out episodes one at a time: their costs differ widely
+        advance_loops(systems, nominals, gains, pid, on, states, ends)
     return time.perf_counter() - started
 
 

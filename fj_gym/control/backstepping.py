@@ -14,25 +14,41 @@ K_e(θ̇ − q̇). Both are defined by these equations, so they hold exactly.
 Step 1. z₁ = q − x_d, V₁ = ½ ln(b₁²/D₁), D₁ = b₁² − z₁ᵀz₁.
     a₁ = −c₁z₁ + ẋ_d, z₂ = q̇ − a₁  ⇒  V̇₁ = (−c₁‖z₁‖² + z₁ᵀz₂)/D₁.
 Step 2. V₂ = V₁ + ½ ln(b₂²/D₂), D₂ = b₂² − z₂ᵀz₂, s₂ = M_n⁻¹z₂/D₂.
-    K_T a₂ = h_n + D̂ + M_n(ȧ₁ − c₂z₂ − (D₂/D₁)z₁) + u_PID
-    ⇒ V̇₂ = −c₁‖z₁‖²/D₁ − c₂‖z₂‖²/D₂ + s₂ᵀ(D̂ − D + u_PID) + s₂ᵀK_T z₃
-    (the z₁ᵀz₂/D₁ cross term cancels). ȧ₁ = −c₁(q̇ − ẋ_d) + ẍ_d, analytic.
+    The link-side unknown is estimated at the acceleration level,
+    d := M_n⁻¹D (what D does to q̈), and enters scaled by M_n:
+    K_T a₂ = h_n + M_n(ȧ₁ − c₂z₂ − (D₂/D₁)z₁ + d̂) + u_PID
+    ⇒ V̇₂ = −c₁‖z₁‖²/D₁ − c₂‖z₂‖²/D₂ + s₂ᵀ(M_n d̂ − D + u_PID) + s₂ᵀK_T z₃
+         = −c₁‖z₁‖²/D₁ − c₂‖z₂‖²/D₂ + (z₂/D₂)ᵀ(d̂ − d) + s₂ᵀu_PID + s₂ᵀK_T z₃
+    (the z₁ᵀz₂/D₁ cross term cancels; s₂ᵀM_n = z₂ᵀ/D₂ as M_n = M_nᵀ).
+    ȧ₁ = −c₁(q̇ − ẋ_d) + ẍ_d, analytic.
 Step 3. z₃ = i − a₂, V₃ = V₂ + ½ z₃ᵀL z₃,
     U = R i + K_e q̇ + L ȧ₂ − K_T s₂ − c₃z₃ + P̂
-    ⇒ V̇₃ = −c₁‖z₁‖²/D₁ − c₂‖z₂‖²/D₂ − c₃‖z₃‖² + s₂ᵀ(D̂ − D + u_PID) + z₃ᵀ(P̂ − P).
+    ⇒ V̇₃ = −c₁‖z₁‖²/D₁ − c₂‖z₂‖²/D₂ − c₃‖z₃‖² + (z₂/D₂)ᵀ(d̂ − d) + s₂ᵀu_PID
+           + z₃ᵀ(P̂ − P).
     The spec's "−K_T z₂" is −K_T s₂ here: the BLF scales z₂. ȧ₂ comes from a
     first-order command filter (dynamic surface control), time constant τ_f,
     not from finite differences.
-Adaptation. D̂_j = Ŵ₁,jᵀφ(X_j), P̂_j = Ŵ₂,jᵀφ(X_j), one network per joint
+Adaptation. d̂_j = Ŵ₁,jᵀφ(X_j), P̂_j = Ŵ₂,jᵀφ(X_j), one network per joint
     (block-diagonal W), X_j = (ẍ_d,j/a_ref, q̇_j/v_ref): the reference
     acceleration and the measured rate, where the inertia- and friction-type
-    unknowns live. With W̃ = W − Ŵ and
-    V = V₃ + ½ΣW̃ᵀΓ⁻¹W̃, the laws
-        Ŵ̇₁,j = −Γ₁(φ s₂,j + σ₁Ŵ₁,j),   Ŵ̇₂,j = −Γ₂(φ z₃,j + σ₂Ŵ₂,j)
-    cancel the W̃ terms and leave σ tr(W̃ᵀŴ) ≤ −σ/2‖W̃‖² + σ/2‖W‖², so V̇ < 0
-    outside a ball set by σ‖W‖² and the approximation errors (uniform
-    ultimate boundedness); V is non-increasing up to that bound. With u_PID
-    the same holds while s₂ᵀu_PID is dominated; the PID is the tuned part.
+    unknowns live. φ is the 5×5 Gaussian grid plus a constant (bias) unit,
+    which carries the slowly varying part (gravity-type errors) that no
+    single Gaussian spans. Ideal weights W₁, W₂ and residuals ε₁, ε₂ are
+    defined on the operating set by d_j = W₁,jᵀφ + ε₁,j, P_j = W₂,jᵀφ + ε₂,j.
+    With W̃ = W − Ŵ (so d̂ − d = −W̃₁ᵀφ − ε₁) and V = V₃ + ½ΣW̃ᵀΓ⁻¹W̃
+    (Γ constant, so d/dt ½W̃ᵀΓ⁻¹W̃ = −W̃ᵀΓ⁻¹Ŵ̇), the laws
+        Ŵ̇₁,j = −Γ₁(φ z₂,j/D₂ + σ₁Ŵ₁,j),   Ŵ̇₂,j = −Γ₂(φ z₃,j + σ₂Ŵ₂,j)
+    cancel the W̃ terms and leave σ W̃ᵀŴ ≤ −σ/2‖W̃‖² + σ/2‖W‖² and the
+    residual terms −(z₂/D₂)ᵀε₁ − z₃ᵀε₂, so V̇ < 0 outside a ball set by
+    σ‖W‖² and the approximation errors (uniform ultimate boundedness); V is
+    non-increasing up to that bound. With u_PID the same holds while s₂ᵀu_PID
+    is dominated; the PID is the tuned part.
+    Why the acceleration level: the torque-level law Ŵ̇ = −Γφ s₂ learns at a
+    rate ∝ M_n⁻² (the error s₂ a torque mismatch produces carries one M_n⁻¹,
+    and s₂ itself another), so one Γ is too slow on the shoulder and too fast
+    (unstable) on the wrist; with d̂ the rate is the same on every joint.
+    The leak Γσ [1/s] must stay well below the adaptation rate, or the
+    network only adds damping and never learns.
     The laws are integrated by explicit Euler at the control period.
 Barriers. The bounds b₁, b₂ hold while D₁, D₂ > 0; a tick with
     ‖z₁‖ ≥ b₁ or ‖z₂‖ ≥ b₂ is a barrier violation (counted); D is then
@@ -56,6 +72,7 @@ from ..dynamics.chain import mass_matrix_into, rnea_into
 
 N_CENTRES_PER_AXIS = 5
 N_CENTRES = N_CENTRES_PER_AXIS ** 2
+N_BASIS = N_CENTRES + 1   # the Gaussian grid and a constant (bias) unit
 
 
 @dataclass(frozen=True)
@@ -63,7 +80,9 @@ class ControllerGains:
     """Backstepping, adaptation and PID-scaling settings (SI units).
 
     c1 [1/s], c2 [1/s], c3 [V/A]; b1 [rad] and b2 [rad/s] barrier bounds on ‖z₁‖, ‖z₂‖;
-    gamma1, gamma2 adaptation gains; sigma1, sigma2 σ-modification [1/s];
+    gamma1, gamma2 adaptation gains (network 1 estimates the acceleration-level
+    unknown d = M_n⁻¹D [rad/s²], network 2 the motor-side P [V]); sigma1, sigma2
+    σ-modification (the weight leak rate is gamma·sigma [1/s]);
     rbf_width (in scaled input units), v_ref [rad/s] and a_ref [rad/s²] input scales;
     filter_tau [s] command-filter time constant; pid_scale κ [-] multiplies the PID
     output; pid_limit [N·m] output limit per joint; adapt: False freezes the networks.
@@ -76,7 +95,7 @@ class ControllerGains:
     b2: float = 2.0
     gamma1: float = 2000.0
     gamma2: float = 20.0
-    sigma1: float = 0.05
+    sigma1: float = 1e-3
     sigma2: float = 0.05
     rbf_width: float = 0.5
     v_ref: float = 1.0
@@ -107,10 +126,10 @@ NominalModel = namedtuple("NominalModel", ["chain", "workspace", "gravity", "mot
                                            "voltage_limit", "rev_index"])
 
 # Controller state layout (one float array, so it travels with the plant state):
-# W1 (6·25) | W2 (6·25) | a2_filtered (6) | pid_sum (6) | pid_prev_error (6) | flags (4)
+# W1 (6·26) | W2 (6·26) | a2_filtered (6) | pid_sum (6) | pid_prev_error (6) | flags (4)
 W1_AT = 0
-W2_AT = 6 * N_CENTRES
-FILTER_AT = 12 * N_CENTRES
+W2_AT = 6 * N_BASIS
+FILTER_AT = 12 * N_BASIS
 SUM_AT = FILTER_AT + 6
 PREV_AT = SUM_AT + 6
 FLAGS_AT = PREV_AT + 6   # [initialised, barrier violations, last V, spare]
@@ -136,7 +155,8 @@ def initial_controller_state() -> np.ndarray:
 
 @njit(cache=True)
 def rbf_features(accel_scaled, rate_scaled, width, out):
-    """Gaussian basis on a 5x5 grid over [−1, 1]² of (ẍ_d/a_ref, q̇/v_ref)."""
+    """Gaussian basis on a 5x5 grid over [−1, 1]² of (ẍ_d/a_ref, q̇/v_ref), then the bias unit 1
+    (out has N_BASIS entries)."""
     k = 0
     inv = 1.0 / (2.0 * width * width)
     for a in range(N_CENTRES_PER_AXIS):
@@ -147,6 +167,7 @@ def rbf_features(accel_scaled, rate_scaled, width, out):
             db = rate_scaled - cb
             out[k] = np.exp(-(da * da + db * db) * inv)
             k += 1
+    out[N_CENTRES] = 1.0
 
 
 @njit(cache=True)
@@ -199,18 +220,18 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
             else:
                 u_pid[j] = u_max if unsat > 0 else -u_max
             state[PREV_AT + j] = error
-    phi = np.empty(N_CENTRES)
-    d_hat = np.zeros(6)
+    phi = np.empty(N_BASIS)
+    d_hat = np.zeros(6)   # acceleration-level estimate of M_n⁻¹D [rad/s²]
     p_hat = np.zeros(6)
-    features = np.empty((6, N_CENTRES))
+    features = np.empty((6, N_BASIS))
     for j in range(6):
         rbf_features(xd_ddot[j] / a_ref, qd[j] / v_ref, width, phi)
         features[j] = phi
-        for k in range(N_CENTRES):
-            d_hat[j] += state[W1_AT + j * N_CENTRES + k] * phi[k]
-            p_hat[j] += state[W2_AT + j * N_CENTRES + k] * phi[k]
-    inner = a1_dot - c2 * z2 - (d2 / d1) * z1
-    torque_demand = bias + d_hat + mass @ inner + u_pid
+        for k in range(N_BASIS):
+            d_hat[j] += state[W1_AT + j * N_BASIS + k] * phi[k]
+            p_hat[j] += state[W2_AT + j * N_BASIS + k] * phi[k]
+    inner = a1_dot - c2 * z2 - (d2 / d1) * z1 + d_hat
+    torque_demand = bias + mass @ inner + u_pid
     a2 = torque_demand / nominal.torque_constant
     if state[FLAGS_AT] == 0.0:
         state[FILTER_AT:FILTER_AT + 6] = a2
@@ -229,10 +250,11 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
         state[FILTER_AT + j] += dt * a2_dot[j]
     if adapt > 0.0:
         for j in range(6):
-            for k in range(N_CENTRES):
-                i1 = W1_AT + j * N_CENTRES + k
-                i2 = W2_AT + j * N_CENTRES + k
-                state[i1] -= dt * gamma1 * (features[j, k] * s2[j] + sigma1 * state[i1])
+            e1 = z2[j] / d2   # M_n s₂ = z₂/D₂: the error the d̂ network sees (see the derivation)
+            for k in range(N_BASIS):
+                i1 = W1_AT + j * N_BASIS + k
+                i2 = W2_AT + j * N_BASIS + k
+                state[i1] -= dt * gamma1 * (features[j, k] * e1 + sigma1 * state[i1])
                 state[i2] -= dt * gamma2 * (features[j, k] * z3[j] + sigma2 * state[i2])
     state[FLAGS_AT + 1] += barrier
     lyapunov = 0.5 * np.log(b1 * b1 / d1) + 0.5 * np.log(b2 * b2 / d2)
@@ -240,7 +262,7 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
         lyapunov += 0.5 * nominal.inductance[j] * z3[j] * z3[j]
     w1 = 0.0
     w2 = 0.0
-    for k in range(6 * N_CENTRES):
+    for k in range(6 * N_BASIS):
         w1 += state[W1_AT + k] ** 2
         w2 += state[W2_AT + k] ** 2
     diagnostics[0] = np.sqrt(n1)

@@ -1,0 +1,69 @@
+"""AFSA with the paper's settings tuning the PID gains on a scenario, end to end (issue 5).
+
+The fish swarm (50 fish, visual 1, step 0.1, δ = 0.618, try_number = 100) asks for gain batches;
+`fj_gym.TuningProblem` scores them through the native vector env and counts every evaluation
+against the budget. The table compares the best gains with "no PID" and the paper's (10, 23, 25).
+
+    python scripts/afsa_paper.py [--scenario paper] [--budget 5000] [--seed 0] [--write results/afsa_paper.md]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import fj_gym
+from optimizers.registry import make
+from optimizers.run import minimize_problem
+
+
+def run(scenario: str, budget: int, seed: int, **settings) -> dict:
+    problem = fj_gym.TuningProblem({"scenario": scenario}, budget=budget, seed=seed)
+    tuner = make("afsa", bounds=problem.bounds, seed=seed, budget=budget, **settings)
+    started = time.perf_counter()
+    result = minimize_problem(tuner, problem)
+    wall = time.perf_counter() - started
+    paper_cost = float(fj_gym.TuningProblem({"scenario": scenario}, budget=1, seed=seed)
+                       .evaluate(np.array([[10.0, 23.0, 25.0]]))[0][0])
+    problem.close()
+    return {"scenario": scenario, "budget": budget, "seed": seed, "best_cost": result.best_cost,
+            "best_gains": result.best_x, "evaluations": result.evaluations, "stop": result.stop,
+            "wall_s": wall, "evals_per_s": result.evaluations / wall, "paper_gains_cost": paper_cost,
+            "history": result.history, "failed": result.failed_evaluations}
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["# AFSA (paper settings) through TuningProblem and the vector env", "",
+             "| scenario | seed | budget | evaluations | best J | best [Kp, Ki, Kd] | J of (10, 23, 25) "
+             "| J of no PID | wall [s] | evals/s | stop |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        gains = ", ".join(f"{g:.2f}" for g in r["best_gains"])
+        lines.append(f"| {r['scenario']} | {r['seed']} | {r['budget']} | {r['evaluations']} | {r['best_cost']:.3f} "
+                     f"| [{gains}] | {r['paper_gains_cost']:.3f} | 7.000 | {r['wall_s']:.0f} "
+                     f"| {r['evals_per_s']:.2f} | {r['stop']} |")
+    lines += ["", "J = 7 is the untuned (no-PID) cost by construction (SPEC §4); lower is better.", ""]
+    for r in rows:
+        marks = [h for h in r["history"] if h[0] in (1, 50, 100, 250, 500, 1000, 2000, 5000) or h is r["history"][-1]]
+        lines.append(f"Best so far, {r['scenario']} seed {r['seed']}: "
+                     + ", ".join(f"{e} evals → {c:.3f}" for e, c in marks))
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="paper")
+    parser.add_argument("--budget", type=int, default=5000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--write", type=Path, default=None)
+    args = parser.parse_args(argv)
+    rows = [run(args.scenario, args.budget, seed) for seed in args.seeds]
+    text = markdown(rows)
+    print(text)
+    if args.write:
+        args.write.write_text(text)
+
+
+if __name__ == "__main__":
+    main()

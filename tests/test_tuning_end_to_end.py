@@ -1,0 +1,43 @@
+"""AFSA with the paper's settings tunes the PID through TuningProblem and the vector env (issue 5,
+reduced budget; the full run is scripts/afsa_paper.py → results/afsa_paper.md)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import fj_gym
+from fj_gym.control.metrics import CostWeights
+from fj_gym.control.scenario import make_scenario
+from optimizers.problem import BudgetExceededError
+from optimizers.registry import available, make
+from optimizers.run import minimize_problem
+
+TINY = make_scenario("short").replace(name="tiny", duration_s=0.3, impact_time_s=0.2, ramp_s=0.1)
+
+
+def test_afsa_paper_settings_beat_no_pid_through_the_env():
+    budget = 100
+    problem = fj_gym.TuningProblem({"scenario": "short"}, budget=budget, seed=0)
+    tuner = make("afsa", bounds=problem.bounds, seed=0, budget=budget)  # 50 fish, visual 1, step 0.1
+    result = minimize_problem(tuner, problem)
+    untuned = CostWeights().untuned_cost()
+    assert result.evaluations == problem.evaluations <= budget
+    assert len(result.history) == result.evaluations
+    assert np.all((result.best_x >= problem.bounds[:, 0]) & (result.best_x <= problem.bounds[:, 1]))
+    assert result.best_cost < 0.9 * untuned
+    # the best point's cost is what a fresh env says it is
+    check = fj_gym.TuningProblem({"scenario": "short"}, budget=1, seed=0).evaluate(result.best_x[None])[0][0]
+    assert check == result.best_cost
+
+
+@pytest.mark.parametrize("name", available())
+def test_every_tuner_respects_the_budget_counted_by_tuning_problem(name):
+    budget = 12
+    problem = fj_gym.TuningProblem({"scenario": TINY}, budget=budget, seed=0)
+    tuner = make(name, bounds=problem.bounds, seed=1, budget=budget)
+    result = minimize_problem(tuner, problem)
+    assert result.evaluations == problem.evaluations <= budget
+    assert result.best_x is not None and np.isfinite(result.best_cost)
+    assert np.all((result.best_x >= problem.bounds[:, 0]) & (result.best_x <= problem.bounds[:, 1]))
+    with pytest.raises(BudgetExceededError):
+        problem.evaluate(problem.bounds.mean(axis=1)[None] + np.arange(budget + 1)[:, None] * 1e-3)

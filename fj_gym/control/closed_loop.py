@@ -233,7 +233,8 @@ def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains |
     control_period = positive_period(control_period, "control_period")
     units_per_tick, unit = step.units_per_period(control_period)
     ticks_per_output = whole_multiple(output_period, control_period, "output_period", "control_period")
-    arrays = [np.ascontiguousarray(getattr(reference, name), dtype=float)
+    # Own writable copies: numba types read-only arrays apart, and a pickled episode comes back writable.
+    arrays = [np.array(getattr(reference, name), dtype=float, order="C")
               for name in ("xd", "xd_dot", "xd_ddot", "tau_pre")]
     n_ticks = arrays[0].shape[0] - 1
     if n_ticks < 1 or any(a.shape != (n_ticks + 1, 6) for a in arrays):

@@ -26,7 +26,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .interface import system_commit, system_iteration_matrix, system_residual
+from .interface import borrowed, system_commit, system_iteration_matrix, system_residual
 from .linalg import lu_factor, lu_solve
 
 Coefficients = namedtuple("Coefficients", ["alpha_m", "alpha_f", "beta", "gamma", "name"])
@@ -106,6 +106,10 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     """
     alpha_m, alpha_f, beta, gamma = coeffs[0], coeffs[1], coeffs[2], coeffs[3]
     n = x.shape[0]
+    # The caller holds every argument for the whole call (see `borrowed`).
+    system = borrowed(system)
+    x, v, acc, a_var = borrowed(x), borrowed(v), borrowed(acc), borrowed(a_var)
+    x_new, v_new, acc_new, a_new = borrowed(x_new), borrowed(v_new), borrowed(acc_new), borrowed(a_new)
     scale = (1.0 - alpha_f) / (1.0 - alpha_m)
     beta_prime = h * h * beta * scale
     gamma_prime = h * gamma * scale
@@ -178,6 +182,8 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     beta = coeffs[2]
     lte_factor = abs(beta - 1.0 / 6.0)
     n = state_x.shape[0]
+    system = borrowed(system)  # held by the caller throughout (see `borrowed`)
+    cache = borrowed(cache)
     x_new = np.empty(n)
     v_new = np.empty(n)
     acc_new = np.empty(n)

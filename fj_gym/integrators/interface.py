@@ -19,7 +19,8 @@ NUMBA_DISABLE_JIT=1 (the naive reference of `fj-perf`).
 from __future__ import annotations
 
 from numba import types
-from numba.extending import overload
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
 
 _PYTHON_IMPLEMENTATIONS: dict = {}
 
@@ -44,6 +45,44 @@ def system_iteration_matrix(system, t, x, v, acc, beta_prime, gamma_prime):
 def system_commit(system, t, x, v, acc):
     """Called once per accepted step: update internal state such as contact latches."""
     return _dispatch("commit", system)(system, t, x, v, acc)
+
+
+def borrowed(value):
+    """The same array, or (nested) tuple of arrays, as borrowed references (plain Python: itself).
+
+    Compiled, every array comes back with a null reference-count pointer, so
+    the functions it is passed to skip the atomic reference counting of each
+    array on entry and exit. A system holds ~60 arrays and is passed to a
+    dozen functions per Newton iteration: that counting was about half of an
+    integration step. The data are the same memory; only borrow what the
+    caller keeps alive for longer (a function's own arguments), and never
+    return or store the borrowed copy.
+    """
+    return value
+
+
+def _strip_meminfo(context, builder, numba_type, value):
+    if isinstance(numba_type, types.Array):
+        array = context.make_array(numba_type)(context, builder, value=value)
+        array.meminfo = cgutils.get_null_value(array.meminfo.type)
+        return array._getvalue()
+    if isinstance(numba_type, types.BaseTuple):
+        for i, item_type in enumerate(numba_type.types):
+            item = _strip_meminfo(context, builder, item_type, builder.extract_value(value, i))
+            value = builder.insert_value(value, item, i)
+    return value
+
+
+@intrinsic
+def _borrow(typingctx, value):
+    def codegen(context, builder, signature, args):
+        return _strip_meminfo(context, builder, signature.args[0], args[0])
+    return value(value), codegen
+
+
+@overload(borrowed, jit_options={"cache": True})
+def _borrowed(value):
+    return lambda value: _borrow(value)
 
 
 def is_system(numba_type, python_class) -> bool:

@@ -23,7 +23,7 @@ from numba import njit
 from ..integrators.interface import register_system
 from .build import CONTACT_LAW_IDS, build_chain
 from .chain import make_workspace, mass_matrix_into, rnea_into, world_poses
-from .contact import clearance_force, hysteresis_factor, normal_force
+from .contact import clearance_force, clearance_terms, hysteresis_factor, normal_force
 
 VOLTAGE_INPUT = 0
 TORQUE_INPUT = 1
@@ -211,24 +211,32 @@ def _generalized_forces(system, t, x, v, want_jacobian, matrix, beta_prime, gamm
                 matrix[m, e] -= gamma_prime * system.torque_constant[j]
                 matrix[e, e] += gamma_prime * system.resistance[j]
                 matrix[e, m] += gamma_prime * system.back_emf[j]
+    # Contact: the joint loop reads the system's arrays directly and calls the
+    # scalar contact law (no per-joint arrays or calls that take the system).
     jac_p = system.buffers[2][0]
     jac_v = system.buffers[2][1]
-    ecc = system.buffers[3][0]
-    ecc_rate = system.buffers[3][1]
+    ecc_index = system.ecc_index
+    latch, pre_rate, floor = system.latch, system.pre_rate, system.approach_floor[0]
+    fr = system.friction
     for j in range(6):
-        iu = system.ecc_index[j, 0]
+        iu = ecc_index[j, 0]
         if iu < 0:
             continue
-        iw = system.ecc_index[j, 1]
+        iw = ecc_index[j, 1]
         r = system.rev_index[j]
-        q_gen, f_n, f_t, pen, rate_n, slip = _joint_contact(system, j, x, v, jac_p, jac_v, ecc, ecc_rate,
-                                                            want_jacobian)
+        approach = latch[j] if latch[j] > 0.0 else max(pre_rate[j], floor)  # = approach_speed(system, j)
+        q_u, q_w, q_q, f_n, f_t, pen, rate_n, slip = clearance_terms(
+            x[iu], x[iw], v[iu], v[iw], v[r], system.clearance[j], system.journal_radius[j],
+            system.contact_stiffness[j], system.chi[j], approach, fr[0], fr[1], fr[2], fr[3], jac_p, jac_v,
+            want_jacobian)
         if f_n == 0.0:
             continue
-        for a in range(3):
-            ia = iu if a == 0 else (iw if a == 1 else r)
-            force[ia] += q_gen[a]
-            if want_jacobian:
+        force[iu] += q_u
+        force[iw] += q_w
+        force[r] += q_q
+        if want_jacobian:
+            for a in range(3):
+                ia = iu if a == 0 else (iw if a == 1 else r)
                 for b in range(3):
                     ib = iu if b == 0 else (iw if b == 1 else r)
                     matrix[ia, ib] -= beta_prime * jac_p[a, b] + gamma_prime * jac_v[a, b]
@@ -237,8 +245,8 @@ def _generalized_forces(system, t, x, v, want_jacobian, matrix, beta_prime, gamm
 
 def _arm_residual(system, t, x, v, acc):
     n_link = system.chain[0].shape[0]
-    dummy = np.empty((1, 1))
-    residual = _generalized_forces(system, t, x, v, False, dummy, 0.0, 0.0)
+    unused = system.buffers[2][0]  # no matrix on the residual path
+    residual = _generalized_forces(system, t, x, v, False, unused, 0.0, 0.0)
     for i in range(residual.shape[0]):
         residual[i] = -residual[i]
     inertial = system.scratch

@@ -76,34 +76,48 @@ def clearance_force(ecc, ecc_rate, rel_rate, clearance, journal_radius, stiffnes
     jac_pos (3,3) = ∂Q/∂(e_u, e_w, q) and jac_vel (3,3) = ∂Q/∂(ė_u, ė_w, q̇) are filled in
     (left untouched when with_jacobian is False, as in residual evaluations).
     """
-    q_gen = np.zeros(3)
+    q_u, q_w, q_q, f_n, f_t, penetration, rate_n, slip = clearance_terms(
+        ecc[0], ecc[1], ecc_rate[0], ecc_rate[1], rel_rate, clearance, journal_radius, stiffness, chi,
+        approach_speed, mu_static, mu_dynamic, v_static, v_dynamic, jac_pos, jac_vel, with_jacobian)
+    q_gen = np.empty(3)
+    q_gen[0], q_gen[1], q_gen[2] = q_u, q_w, q_q
+    return q_gen, f_n, f_t, penetration, rate_n, slip
+
+
+@njit(cache=True)
+def clearance_terms(e_u, e_w, e_u_rate, e_w_rate, rel_rate, clearance, journal_radius, stiffness, chi,
+                    approach_speed, mu_static, mu_dynamic, v_static, v_dynamic, jac_pos, jac_vel, with_jacobian):
+    """`clearance_force` on scalars, allocating nothing (the residual's inner loop).
+
+    Returns (Q_u, Q_w, Q_q, F_N, F_T, penetration, normal rate, slip).
+    """
     if with_jacobian:
         jac_pos[:, :] = 0.0
         jac_vel[:, :] = 0.0
-    radius = np.sqrt(ecc[0] * ecc[0] + ecc[1] * ecc[1])
+    radius = np.sqrt(e_u * e_u + e_w * e_w)
     penetration = radius - clearance
     if radius == 0.0:
-        return q_gen, 0.0, 0.0, penetration, 0.0, 0.0
-    nu, nw = ecc[0] / radius, ecc[1] / radius
+        return 0.0, 0.0, 0.0, 0.0, 0.0, penetration, 0.0, 0.0
+    nu, nw = e_u / radius, e_w / radius
     tu, tw = -nw, nu                       # t = axis × n
-    rate_n = ecc_rate[0] * nu + ecc_rate[1] * nw
-    rate_t = ecc_rate[0] * tu + ecc_rate[1] * tw
+    rate_n = e_u_rate * nu + e_w_rate * nw
+    rate_t = e_u_rate * tu + e_w_rate * tw
     slip = rate_t + journal_radius * rel_rate
     if penetration <= 0.0:
-        return q_gen, 0.0, 0.0, penetration, rate_n, slip
+        return 0.0, 0.0, 0.0, 0.0, 0.0, penetration, rate_n, slip
     f_n, df_dpen, df_drate = normal_force(penetration, rate_n, approach_speed, stiffness, chi)
     if f_n == 0.0:
-        return q_gen, 0.0, 0.0, penetration, rate_n, slip
+        return 0.0, 0.0, 0.0, 0.0, 0.0, penetration, rate_n, slip
     mu, dmu = friction_coefficient(slip, mu_static, mu_dynamic, v_static, v_dynamic)
     f_t = -mu * f_n
     # Q_e = −F_N (n + μ t), Q_q = −R_J μ F_N
     du = nu + mu * tu
     dw = nw + mu * tw
-    q_gen[0] = -f_n * du
-    q_gen[1] = -f_n * dw
-    q_gen[2] = journal_radius * f_t
+    q_u = -f_n * du
+    q_w = -f_n * dw
+    q_q = journal_radius * f_t
     if not with_jacobian:
-        return q_gen, f_n, f_t, penetration, rate_n, slip
+        return q_u, q_w, q_q, f_n, f_t, penetration, rate_n, slip
     # Derivatives of the geometric quantities w.r.t. e (∂n/∂e = t tᵀ/r, ∂t/∂e = −n tᵀ/r).
     inv_r = 1.0 / radius
     dfn_de_u = df_dpen * nu + df_drate * rate_t * tu * inv_r
@@ -135,4 +149,4 @@ def clearance_force(ecc, ecc_rate, rel_rate, clearance, journal_radius, stiffnes
         jac_vel[0, k] = -dfn * du - f_n * tu * dmu_k
         jac_vel[1, k] = -dfn * dw - f_n * tw * dmu_k
         jac_vel[2, k] = -journal_radius * (dmu_k * f_n + mu * dfn)
-    return q_gen, f_n, f_t, penetration, rate_n, slip
+    return q_u, q_w, q_q, f_n, f_t, penetration, rate_n, slip

@@ -5,6 +5,12 @@ eliminated first (a cheap minimum-degree ordering). For the arm, the motor and
 current rows have three entries each, so eliminating them first is exactly
 the static condensation of the drive onto the links, and the remaining dense
 block is the 18x18 link part; zero multipliers are skipped.
+
+With a `profile` array the factorisation also records, per row of the
+factor, where its nonzeros lie (first column of L, first and end column of U
+right of the diagonal), so that eliminations and the triangular solves skip
+the structural zeros of the drive rows. Skipping exact zeros changes no
+result: the factor and solutions are bit-identical to the plain loops.
 """
 from __future__ import annotations
 
@@ -13,24 +19,51 @@ from numba import njit
 
 
 @njit(cache=True)
-def lu_factor(matrix, lu, pivots, order):
+def make_profile(n):
+    """Storage for lu_factor's row profile: int64 (n, 4) (the last column is scratch)."""
+    return np.zeros((n, 4), dtype=np.int64)
+
+
+@njit(cache=True)
+def lu_factor(matrix, lu, pivots, order, profile=None):
     """Factor P·matrix·Pᵀ = L·U (with row pivoting) into lu. Returns False if singular.
 
-    order (int64[n]) receives the symmetric permutation, pivots the row swaps.
+    order (int64[n]) receives the symmetric permutation, pivots the row swaps,
+    profile (make_profile, optional) the nonzero extent of each factor row.
     """
     n = matrix.shape[0]
-    counts = np.empty(n, dtype=np.int64)
+    if profile is None:
+        rows = make_profile(n)
+    else:
+        rows = profile
+    # Stable counting sort of the rows by their number of nonzeros (the same
+    # order as a stable argsort); the pivots array is scratch until written.
+    counts = rows[:, 3]
+    buckets = pivots
+    buckets[:] = 0
     for i in range(n):
         c = 0
         for j in range(n):
             if matrix[i, j] != 0.0:
                 c += 1
+        if c == 0:
+            return False
         counts[i] = c
-    order[:] = np.argsort(counts, kind="mergesort")
+        buckets[c - 1] += 1
+    start = 0
+    for c in range(n):
+        size = buckets[c]
+        buckets[c] = start
+        start += size
+    for i in range(n):
+        c = counts[i] - 1
+        order[buckets[c]] = i
+        buckets[c] += 1
     for i in range(n):
         oi = order[i]
         for j in range(n):
             lu[i, j] = matrix[oi, order[j]]
+        rows[i, 0] = i  # first column of L in row i (i: none)
     for k in range(n):
         best = k
         best_abs = abs(lu[k, k])
@@ -46,38 +79,70 @@ def lu_factor(matrix, lu, pivots, order):
                 tmp = lu[k, j]
                 lu[k, j] = lu[best, j]
                 lu[best, j] = tmp
+            first = rows[k, 0]
+            rows[k, 0] = rows[best, 0]
+            rows[best, 0] = first
+        # Row k is final: its nonzeros right of the pivot lie in [lo, hi).
+        hi = n
+        while hi > k + 1 and lu[k, hi - 1] == 0.0:
+            hi -= 1
+        lo = k + 1
+        while lo < hi and lu[k, lo] == 0.0:
+            lo += 1
+        rows[k, 1] = lo
+        rows[k, 2] = hi
         inv = 1.0 / lu[k, k]
         for i in range(k + 1, n):
             if lu[i, k] != 0.0:
                 factor = lu[i, k] * inv
                 lu[i, k] = factor
-                for j in range(k + 1, n):
+                if rows[i, 0] > k:
+                    rows[i, 0] = k
+                for j in range(lo, hi):
                     lu[i, j] -= factor * lu[k, j]
     return True
 
 
 @njit(cache=True)
-def lu_solve(lu, pivots, order, rhs, out):
-    """Solve matrix·out = rhs with a factor from lu_factor; rhs is not modified."""
+def lu_solve(lu, pivots, order, rhs, out, profile=None, work=None):
+    """Solve matrix·out = rhs with a factor from lu_factor; rhs is not modified.
+
+    profile: the one lu_factor filled (skips structural zeros); work: n floats of scratch.
+    """
     n = lu.shape[0]
-    work = np.empty(n)
+    if work is None:
+        vec = np.empty(n)
+    else:
+        vec = work
     for i in range(n):
-        work[i] = rhs[order[i]]
+        vec[i] = rhs[order[i]]
     for k in range(n):
         p = pivots[k]
         if p != k:
-            tmp = work[k]
-            work[k] = work[p]
-            work[p] = tmp
+            tmp = vec[k]
+            vec[k] = vec[p]
+            vec[p] = tmp
+    if profile is None:
+        for i in range(n):
+            acc = vec[i]
+            for j in range(i):
+                acc -= lu[i, j] * vec[j]
+            vec[i] = acc
+        for i in range(n - 1, -1, -1):
+            acc = vec[i]
+            for j in range(i + 1, n):
+                acc -= lu[i, j] * vec[j]
+            vec[i] = acc / lu[i, i]
+    else:
+        for i in range(n):
+            acc = vec[i]
+            for j in range(profile[i, 0], i):
+                acc -= lu[i, j] * vec[j]
+            vec[i] = acc
+        for i in range(n - 1, -1, -1):
+            acc = vec[i]
+            for j in range(profile[i, 1], profile[i, 2]):
+                acc -= lu[i, j] * vec[j]
+            vec[i] = acc / lu[i, i]
     for i in range(n):
-        acc = work[i]
-        for j in range(i):
-            acc -= lu[i, j] * work[j]
-        work[i] = acc
-    for i in range(n - 1, -1, -1):
-        acc = work[i]
-        for j in range(i + 1, n):
-            acc -= lu[i, j] * work[j]
-        work[i] = acc / lu[i, i]
-    for i in range(n):
-        out[order[i]] = work[i]
+        out[order[i]] = vec[i]

@@ -7,13 +7,14 @@ import numpy as np
 from numba import njit
 
 from .integrators.genalpha import make_newton_cache
-from .integrators.interface import system_commit, system_iteration_matrix, system_residual
+from .integrators.interface import borrowed, system_commit, system_iteration_matrix, system_residual
 from .control.backstepping import controller_step
 from .integrators.linalg import lu_factor, lu_solve
 
 
 @njit(cache=True)
 def _time_residual(system, x, v, acc, repeats):
+    system = borrowed(system)  # as the integrator passes it
     total = 0.0
     for _ in range(repeats):
         total += system_residual(system, 0.0, x, v, acc)[0]
@@ -22,6 +23,7 @@ def _time_residual(system, x, v, acc, repeats):
 
 @njit(cache=True)
 def _time_matrix(system, x, v, acc, repeats):
+    system = borrowed(system)  # as the integrator passes it
     total = 0.0
     for _ in range(repeats):
         total += system_iteration_matrix(system, 0.0, x, v, acc, 1e-8, 1e-4)[0, 0]
@@ -30,26 +32,27 @@ def _time_matrix(system, x, v, acc, repeats):
 
 @njit(cache=True)
 def _time_factor(matrix, repeats):
-    lu, pivots, order = make_newton_cache(matrix.shape[0])
+    lu, pivots, order, profile, work, info = make_newton_cache(matrix.shape[0])
     for _ in range(repeats):
-        lu_factor(matrix, lu, pivots, order)
+        lu_factor(matrix, lu, pivots, order, profile)
     return lu[0, 0]
 
 
 @njit(cache=True)
 def _time_solve(matrix, repeats):
     n = matrix.shape[0]
-    lu, pivots, order = make_newton_cache(n)
-    lu_factor(matrix, lu, pivots, order)
+    lu, pivots, order, profile, work, info = make_newton_cache(n)
+    lu_factor(matrix, lu, pivots, order, profile)
     rhs = np.ones(n)
     out = np.empty(n)
     for _ in range(repeats):
-        lu_solve(lu, pivots, order, rhs, out)
+        lu_solve(lu, pivots, order, rhs, out, profile, work[1])
     return out[0]
 
 
 @njit(cache=True)
 def _time_commit(system, x, v, acc, repeats):
+    system = borrowed(system)  # as the integrator passes it
     for _ in range(repeats):
         system_commit(system, 0.0, x, v, acc)
     return system.latch[0]

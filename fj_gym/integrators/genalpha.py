@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from .interface import borrowed, system_commit, system_iteration_matrix, system_residual
-from .linalg import lu_factor, lu_solve
+from .linalg import lu_factor, lu_solve, make_profile
 
 Coefficients = namedtuple("Coefficients", ["alpha_m", "alpha_f", "beta", "gamma", "name"])
 
@@ -86,10 +86,23 @@ def coefficient_array(coeffs: Coefficients) -> np.ndarray:
     return np.array([coeffs.alpha_m, coeffs.alpha_f, coeffs.beta, coeffs.gamma])
 
 
+# A factor kept from an earlier step (same β′, γ′) is refreshed as soon as a
+# Newton correction fails to shrink by this factor against the previous one.
+STALE_CONTRACTION = 0.1
+
+
 @njit(cache=True)
 def make_newton_cache(n):
-    """Storage for the factorised iteration matrix: (lu (n, n), pivots (n,), order (n,))."""
-    return np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    """Storage for the factorised iteration matrix, kept by the caller across steps:
+    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (2, n), info (2,)).
+
+    info holds the (β′, γ′) the factor was made for (NaN: none yet), so that a
+    later step of the same size starts from it instead of refactorising.
+    """
+    info = np.empty(2)
+    info[:] = np.nan
+    return (np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
+            np.zeros((2, n)), info)
 
 
 @njit(cache=True)
@@ -97,12 +110,16 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
                   x_new, v_new, acc_new, a_new, cache=None):
     """One generalized-α step from t_new − h to t_new. Writes the *_new arrays.
 
-    Returns (converged, iterations). Convergence: every Newton correction of
-    the velocities, γ′|Δẍ|, is below newton_tol [SI velocity units].
+    Returns (converged, iterations). Convergence: the last Newton correction
+    of the velocities, γ′|Δẍ|, is below newton_tol [SI velocity units].
 
-    The iteration matrix is factorised at the predictor and refreshed every
-    third correction. `cache` (make_newton_cache) is storage for the factor,
-    so a long run allocates it once.
+    Modified Newton: the iteration matrix is factorised at the predictor and
+    refreshed every third correction. With a `cache` (make_newton_cache) the
+    factor is kept across calls: a step whose β′, γ′ match the cached factor
+    starts from it, and refactorises at the current iterate (re-solving the
+    same residual) as soon as a correction shrinks by less than
+    STALE_CONTRACTION, so a kept factor never slows convergence below that
+    rate; a step on a kept factor takes at least two corrections.
     """
     alpha_m, alpha_f, beta, gamma = coeffs[0], coeffs[1], coeffs[2], coeffs[3]
     n = x.shape[0]
@@ -114,10 +131,12 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     beta_prime = h * h * beta * scale
     gamma_prime = h * gamma * scale
     if cache is None:
-        lu, pivots, order = make_newton_cache(n)
+        lu, pivots, order, profile, work, info = make_newton_cache(n)
     else:
-        lu, pivots, order = cache
-    delta = np.empty(n)
+        lu, pivots, order, profile, work, info = borrowed(cache)
+    delta = work[0]
+    stale = info[0] == beta_prime and info[1] == gamma_prime
+    factored_at = 0
     acc_new[:] = acc
     damping = 1.0
     previous = np.inf
@@ -129,19 +148,29 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         residual = system_residual(system, t_new, x_new, v_new, acc_new)
         # Refactor at the current iterate every third correction: contact that
         # starts inside the step is absent from the predictor's matrix.
-        if iteration % 3 == 0:
-            matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
-            if not lu_factor(matrix, lu, pivots, order):
-                return False, iteration + 1
-        lu_solve(lu, pivots, order, residual, delta)
-        worst = 0.0
-        finite = True
-        for i in range(n):
-            change = abs(delta[i]) * gamma_prime
-            if change > worst:
-                worst = change
-            elif not np.isfinite(change):
-                finite = False
+        refresh = (iteration == 0 and not stale) or iteration - factored_at >= 3
+        while True:
+            if refresh:
+                matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
+                if not lu_factor(matrix, lu, pivots, order, profile):
+                    info[:] = np.nan
+                    return False, iteration + 1
+                info[0], info[1] = beta_prime, gamma_prime
+                factored_at = iteration
+                stale = False
+            lu_solve(lu, pivots, order, residual, delta, profile, work[1])
+            worst = 0.0
+            finite = True
+            for i in range(n):
+                change = abs(delta[i]) * gamma_prime
+                if change > worst:
+                    worst = change
+                elif not np.isfinite(change):
+                    finite = False
+            if stale and (not finite or not np.isfinite(worst) or worst > STALE_CONTRACTION * previous):
+                refresh = True  # the kept factor is too far off: refactor here, same residual
+                continue
+            break
         if not finite or not np.isfinite(worst):
             return False, iteration + 1
         # Stick–slip friction falls from μ_s to μ_d (negative slope), where
@@ -152,7 +181,7 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         previous = worst
         for i in range(n):
             acc_new[i] -= damping * delta[i]
-        if worst <= newton_tol:
+        if worst <= newton_tol and not (stale and iteration == 0):
             for i in range(n):
                 a_new[i] = ((1.0 - alpha_f) * acc_new[i] + alpha_f * acc[i] - alpha_m * a_var[i]) / (1.0 - alpha_m)
                 x_new[i] = x[i] + h * v[i] + h * h * ((0.5 - beta) * a_var[i] + beta * a_new[i])
@@ -177,7 +206,8 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     stats (int64[4]) accumulates accepted steps, rejected steps, Newton
     iterations and error-forced acceptances. Returns the new level, or −1 on
     failure (non-convergence at the finest step or a non-finite state).
-    cache: a make_newton_cache() tuple kept by the caller across calls.
+    cache: a make_newton_cache() tuple kept by the caller across calls (it
+    carries the Newton factor from step to step).
     """
     beta = coeffs[2]
     lte_factor = abs(beta - 1.0 / 6.0)
@@ -237,10 +267,10 @@ def initial_acceleration(system, t, x, v):
     zero = np.zeros(n)
     residual = system_residual(system, t, x, v, zero)
     matrix = system_iteration_matrix(system, t, x, v, zero, 0.0, 0.0)
-    lu, pivots, order = make_newton_cache(n)
+    lu, pivots, order, profile, work, info = make_newton_cache(n)
     acc = np.empty(n)
-    if not lu_factor(matrix, lu, pivots, order):
+    if not lu_factor(matrix, lu, pivots, order, profile):
         acc[:] = np.nan
         return acc
-    lu_solve(lu, pivots, order, residual, acc)
+    lu_solve(lu, pivots, order, residual, acc, profile, work[1])
     return -acc

@@ -93,16 +93,18 @@ STALE_CONTRACTION = 0.1
 
 @njit(cache=True)
 def make_newton_cache(n):
-    """Storage for the factorised iteration matrix, kept by the caller across steps:
-    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (2, n), info (2,)).
+    """Newton storage kept by the caller across steps:
+    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (3,)).
 
-    info holds the (β′, γ′) the factor was made for (NaN: none yet), so that a
-    later step of the same size starts from it instead of refactorising.
+    info[0:2] is the (β′, γ′) the factor was made for, so that a later step of
+    the same size starts from it instead of refactorising; `advance` keeps the
+    previous accepted ẍ in work[2] and that step's size in info[2] for the
+    predictor. NaN: none yet.
     """
-    info = np.empty(2)
+    info = np.empty(3)
     info[:] = np.nan
     return (np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
-            np.zeros((2, n)), info)
+            np.zeros((3, n)), info)
 
 
 @njit(cache=True)
@@ -120,6 +122,11 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     same residual) as soon as a correction shrinks by less than
     STALE_CONTRACTION, so a kept factor never slows convergence below that
     rate; a step on a kept factor takes at least two corrections.
+
+    Predictor: ẍ_n, or, when the cache holds the previous accepted step
+    (`advance` records it), the linear extrapolation
+    ẍ_n + (h/h_prev)(ẍ_n − ẍ_{n−1}). The predictor is only Newton's starting
+    point; the converged step satisfies the same tolerance either way.
     """
     alpha_m, alpha_f, beta, gamma = coeffs[0], coeffs[1], coeffs[2], coeffs[3]
     n = x.shape[0]
@@ -137,7 +144,13 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     delta = work[0]
     stale = info[0] == beta_prime and info[1] == gamma_prime
     factored_at = 0
-    acc_new[:] = acc
+    if np.isfinite(info[2]):
+        ratio = h / info[2]
+        previous_acc = work[2]
+        for i in range(n):
+            acc_new[i] = acc[i] + ratio * (acc[i] - previous_acc[i])
+    else:
+        acc_new[:] = acc
     damping = 1.0
     previous = np.inf
     for iteration in range(max_iter):
@@ -175,9 +188,14 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
             return False, iteration + 1
         # Stick–slip friction falls from μ_s to μ_d (negative slope), where
         # plain Newton can settle into a 2-cycle; halve the step when the
-        # correction stops shrinking (natural monotonicity, Deuflhard).
+        # correction stops shrinking (natural monotonicity, Deuflhard), and
+        # double it back once corrections shrink at least twofold again (a
+        # step damped to 1/16 would otherwise crawl for the rest of the
+        # iteration).
         if worst > 0.9 * previous and damping > 0.0625:
             damping *= 0.5
+        elif damping < 1.0 and worst < 0.5 * previous:
+            damping = min(1.0, 2.0 * damping)
         previous = worst
         for i in range(n):
             acc_new[i] -= damping * delta[i]
@@ -207,7 +225,7 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     iterations and error-forced acceptances. Returns the new level, or −1 on
     failure (non-convergence at the finest step or a non-finite state).
     cache: a make_newton_cache() tuple kept by the caller across calls (it
-    carries the Newton factor from step to step).
+    carries the Newton factor and the predictor's history from step to step).
     """
     beta = coeffs[2]
     lte_factor = abs(beta - 1.0 / 6.0)
@@ -247,6 +265,8 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         if error > 1.0:
             stats[3] += 1
         system_commit(system, t_new, x_new, v_new, acc_new)
+        cache[4][2][:] = state_acc  # history for the predictor of the next step
+        cache[5][2] = h
         state_x[:] = x_new
         state_v[:] = v_new
         state_acc[:] = acc_new

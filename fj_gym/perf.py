@@ -65,23 +65,36 @@ def measure_compiled(duration: float = EPISODE_S) -> dict:
     }
 
 
-def measure_closed_loop() -> dict:
-    """Wall time of one default `paper` closed-loop evaluation (no PID and paper gains), one core."""
+def measure_closed_loop(repeats: int = 3) -> dict:
+    """One default `paper` closed-loop evaluation (no PID and paper gains), one core.
+
+    Median over `repeats` runs of the compiled loop's wall time and of the
+    process (CPU) time of the whole `run_scenario` call; CPU time is the
+    figure to compare on a shared machine.
+    """
     from .control.episode import run_scenario
     from .control.scenario import make_scenario
     from .perf_profile import controller_microseconds
 
     scenario = make_scenario("paper")
     run_scenario(scenario.replace(duration_s=0.1, impact_time_s=0.05, ramp_s=0.04), None)  # compile / load
-    walls, steps = [], []
+    walls, cpus, steps = [], [], []
     for gains in (None, (10.0, 23.0, 25.0)):
-        traj = run_scenario(scenario, gains)
-        walls.append(traj.wall_s)
+        wall, cpu = [], []
+        for _ in range(repeats):
+            started = time.process_time()
+            traj = run_scenario(scenario, gains)
+            cpu.append(time.process_time() - started)
+            wall.append(traj.wall_s)
+        walls.append(float(np.median(wall)))
+        cpus.append(float(np.median(cpu)))
         steps.append(traj.steps)
     controller_us = controller_microseconds()
     ticks = scenario.n_ticks
-    return {"closed_loop_episode_s": scenario.duration_s, "closed_loop_wall_s_no_pid": walls[0],
-            "closed_loop_wall_s_paper_gains": walls[1], "closed_loop_steps": steps,
+    return {"closed_loop_episode_s": scenario.duration_s, "closed_loop_repeats": repeats,
+            "closed_loop_wall_s_no_pid": walls[0], "closed_loop_wall_s_paper_gains": walls[1],
+            "closed_loop_cpu_s_no_pid": cpus[0], "closed_loop_cpu_s_paper_gains": cpus[1],
+            "closed_loop_steps": steps, "closed_loop_steps_per_s": steps[1] / walls[1],
             "controller_us_per_tick": controller_us,
             "controller_share": controller_us * 1e-6 * ticks / walls[0]}
 
@@ -143,9 +156,11 @@ def main(argv=None) -> int:
         print(f"  naive reference   {result['naive_wall_per_sim_s']:.1f} s wall per simulated s "
               f"(plain NumPy RHS + solve_ivp Radau, {result['naive_window_s']:g} s window)")
         print(f"  speed-up          {result['naive_ratio']:,.0f}x")
-    print(f"  closed loop       paper episode ({result['closed_loop_episode_s']:g} s): "
-          f"{result['closed_loop_wall_s_no_pid']:.2f} s wall without PID, "
-          f"{result['closed_loop_wall_s_paper_gains']:.2f} s with (10, 23, 25); controller "
+    print(f"  closed loop       paper episode ({result['closed_loop_episode_s']:g} s, median of "
+          f"{result['closed_loop_repeats']}): {result['closed_loop_wall_s_no_pid']:.2f} s wall "
+          f"({result['closed_loop_cpu_s_no_pid']:.2f} s CPU) without PID, "
+          f"{result['closed_loop_wall_s_paper_gains']:.2f} s wall ({result['closed_loop_cpu_s_paper_gains']:.2f} s CPU) "
+          f"with (10, 23, 25); controller "
           f"{result['controller_us_per_tick']:.1f} µs/tick = {100 * result['controller_share']:.1f}% of the episode")
     for name, micros in result.get("profile_us", {}).items():
         print(f"  {name:<36} {micros:6.2f} µs/call")
@@ -191,9 +206,12 @@ def _write_markdown(result: dict, path: str) -> None:
             f"| speed-up over naive | {result['naive_ratio']:,.0f}x |",
         ]
     lines += [
-        f"| closed-loop `paper` episode ({result['closed_loop_episode_s']:g} s), no PID | "
-        f"{result['closed_loop_wall_s_no_pid']:.2f} s wall |",
-        f"| closed-loop `paper` episode, gains (10, 23, 25) | {result['closed_loop_wall_s_paper_gains']:.2f} s wall |",
+        f"| closed-loop `paper` episode ({result['closed_loop_episode_s']:g} s), no PID, median of "
+        f"{result['closed_loop_repeats']} | {result['closed_loop_wall_s_no_pid']:.2f} s wall, "
+        f"{result['closed_loop_cpu_s_no_pid']:.2f} s CPU |",
+        f"| closed-loop `paper` episode, gains (10, 23, 25), median of {result['closed_loop_repeats']} | "
+        f"{result['closed_loop_wall_s_paper_gains']:.2f} s wall, {result['closed_loop_cpu_s_paper_gains']:.2f} s CPU "
+        f"({result['closed_loop_steps'][1]} steps, {result['closed_loop_steps_per_s']:,.0f} steps/s) |",
         f"| controller (backstepping + PID) per tick | {result['controller_us_per_tick']:.1f} µs "
         f"({100 * result['controller_share']:.1f}% of the no-PID episode) |",
     ]

@@ -44,6 +44,7 @@ def main(argv=None):
     default = StepControl()
     reference_step = StepControl(base_step=default.base_step / 10, atol_eccentricity=default.atol_eccentricity / 100,
                                  atol_angle=default.atol_angle / 100, max_level=default.max_level)
+    run(default, 0.11)  # compile / load the cache, so that the wall times below are the integration's
     reference, reference_ripple = run(reference_step, args.duration)
     candidates = [
         ("default", default),

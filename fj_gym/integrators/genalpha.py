@@ -26,8 +26,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .interface import system_commit, system_iteration_matrix, system_residual
-from .linalg import lu_factor, lu_solve
+from .interface import borrowed, system_commit, system_iteration_matrix, system_residual
+from .linalg import lu_factor, lu_solve, make_profile
 
 Coefficients = namedtuple("Coefficients", ["alpha_m", "alpha_f", "beta", "gamma", "name"])
 
@@ -86,10 +86,25 @@ def coefficient_array(coeffs: Coefficients) -> np.ndarray:
     return np.array([coeffs.alpha_m, coeffs.alpha_f, coeffs.beta, coeffs.gamma])
 
 
+# A factor kept from an earlier step (same β′, γ′) is refreshed as soon as a
+# Newton correction fails to shrink by this factor against the previous one.
+STALE_CONTRACTION = 0.1
+
+
 @njit(cache=True)
 def make_newton_cache(n):
-    """Storage for the factorised iteration matrix: (lu (n, n), pivots (n,), order (n,))."""
-    return np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
+    """Newton storage kept by the caller across steps:
+    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (3,)).
+
+    info[0:2] is the (β′, γ′) the factor was made for, so that a later step of
+    the same size starts from it instead of refactorising; `advance` keeps the
+    previous accepted ẍ in work[2] and that step's size in info[2] for the
+    predictor. NaN: none yet.
+    """
+    info = np.empty(3)
+    info[:] = np.nan
+    return (np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
+            np.zeros((3, n)), info)
 
 
 @njit(cache=True)
@@ -97,24 +112,45 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
                   x_new, v_new, acc_new, a_new, cache=None):
     """One generalized-α step from t_new − h to t_new. Writes the *_new arrays.
 
-    Returns (converged, iterations). Convergence: every Newton correction of
-    the velocities, γ′|Δẍ|, is below newton_tol [SI velocity units].
+    Returns (converged, iterations). Convergence: the last Newton correction
+    of the velocities, γ′|Δẍ|, is below newton_tol [SI velocity units].
 
-    The iteration matrix is factorised at the predictor and refreshed every
-    third correction. `cache` (make_newton_cache) is storage for the factor,
-    so a long run allocates it once.
+    Modified Newton: the iteration matrix is factorised at the predictor and
+    refreshed every third correction. With a `cache` (make_newton_cache) the
+    factor is kept across calls: a step whose β′, γ′ match the cached factor
+    starts from it, and refactorises at the current iterate (re-solving the
+    same residual) as soon as a correction shrinks by less than
+    STALE_CONTRACTION, so a kept factor never slows convergence below that
+    rate; a step on a kept factor takes at least two corrections.
+
+    Predictor: ẍ_n, or, when the cache holds the previous accepted step
+    (`advance` records it), the linear extrapolation
+    ẍ_n + (h/h_prev)(ẍ_n − ẍ_{n−1}). The predictor is only Newton's starting
+    point; the converged step satisfies the same tolerance either way.
     """
     alpha_m, alpha_f, beta, gamma = coeffs[0], coeffs[1], coeffs[2], coeffs[3]
     n = x.shape[0]
+    # The caller holds every argument for the whole call (see `borrowed`).
+    system = borrowed(system)
+    x, v, acc, a_var = borrowed(x), borrowed(v), borrowed(acc), borrowed(a_var)
+    x_new, v_new, acc_new, a_new = borrowed(x_new), borrowed(v_new), borrowed(acc_new), borrowed(a_new)
     scale = (1.0 - alpha_f) / (1.0 - alpha_m)
     beta_prime = h * h * beta * scale
     gamma_prime = h * gamma * scale
     if cache is None:
-        lu, pivots, order = make_newton_cache(n)
+        lu, pivots, order, profile, work, info = make_newton_cache(n)
     else:
-        lu, pivots, order = cache
-    delta = np.empty(n)
-    acc_new[:] = acc
+        lu, pivots, order, profile, work, info = borrowed(cache)
+    delta = work[0]
+    stale = info[0] == beta_prime and info[1] == gamma_prime
+    factored_at = 0
+    if np.isfinite(info[2]):
+        ratio = h / info[2]
+        previous_acc = work[2]
+        for i in range(n):
+            acc_new[i] = acc[i] + ratio * (acc[i] - previous_acc[i])
+    else:
+        acc_new[:] = acc
     damping = 1.0
     previous = np.inf
     for iteration in range(max_iter):
@@ -125,30 +161,45 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         residual = system_residual(system, t_new, x_new, v_new, acc_new)
         # Refactor at the current iterate every third correction: contact that
         # starts inside the step is absent from the predictor's matrix.
-        if iteration % 3 == 0:
-            matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
-            if not lu_factor(matrix, lu, pivots, order):
-                return False, iteration + 1
-        lu_solve(lu, pivots, order, residual, delta)
-        worst = 0.0
-        finite = True
-        for i in range(n):
-            change = abs(delta[i]) * gamma_prime
-            if change > worst:
-                worst = change
-            elif not np.isfinite(change):
-                finite = False
+        refresh = (iteration == 0 and not stale) or iteration - factored_at >= 3
+        while True:
+            if refresh:
+                matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
+                if not lu_factor(matrix, lu, pivots, order, profile):
+                    info[:] = np.nan
+                    return False, iteration + 1
+                info[0], info[1] = beta_prime, gamma_prime
+                factored_at = iteration
+                stale = False
+            lu_solve(lu, pivots, order, residual, delta, profile, work[1])
+            worst = 0.0
+            finite = True
+            for i in range(n):
+                change = abs(delta[i]) * gamma_prime
+                if change > worst:
+                    worst = change
+                elif not np.isfinite(change):
+                    finite = False
+            if stale and (not finite or not np.isfinite(worst) or worst > STALE_CONTRACTION * previous):
+                refresh = True  # the kept factor is too far off: refactor here, same residual
+                continue
+            break
         if not finite or not np.isfinite(worst):
             return False, iteration + 1
         # Stick–slip friction falls from μ_s to μ_d (negative slope), where
         # plain Newton can settle into a 2-cycle; halve the step when the
-        # correction stops shrinking (natural monotonicity, Deuflhard).
+        # correction stops shrinking (natural monotonicity, Deuflhard), and
+        # double it back once corrections shrink at least twofold again (a
+        # step damped to 1/16 would otherwise crawl for the rest of the
+        # iteration).
         if worst > 0.9 * previous and damping > 0.0625:
             damping *= 0.5
+        elif damping < 1.0 and worst < 0.5 * previous:
+            damping = min(1.0, 2.0 * damping)
         previous = worst
         for i in range(n):
             acc_new[i] -= damping * delta[i]
-        if worst <= newton_tol:
+        if worst <= newton_tol and not (stale and iteration == 0):
             for i in range(n):
                 a_new[i] = ((1.0 - alpha_f) * acc_new[i] + alpha_f * acc[i] - alpha_m * a_var[i]) / (1.0 - alpha_m)
                 x_new[i] = x[i] + h * v[i] + h * h * ((0.5 - beta) * a_var[i] + beta * a_new[i])
@@ -173,11 +224,14 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     stats (int64[4]) accumulates accepted steps, rejected steps, Newton
     iterations and error-forced acceptances. Returns the new level, or −1 on
     failure (non-convergence at the finest step or a non-finite state).
-    cache: a make_newton_cache() tuple kept by the caller across calls.
+    cache: a make_newton_cache() tuple kept by the caller across calls (it
+    carries the Newton factor and the predictor's history from step to step).
     """
     beta = coeffs[2]
     lte_factor = abs(beta - 1.0 / 6.0)
     n = state_x.shape[0]
+    system = borrowed(system)  # held by the caller throughout (see `borrowed`)
+    cache = borrowed(cache)
     x_new = np.empty(n)
     v_new = np.empty(n)
     acc_new = np.empty(n)
@@ -211,6 +265,8 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         if error > 1.0:
             stats[3] += 1
         system_commit(system, t_new, x_new, v_new, acc_new)
+        cache[4][2][:] = state_acc  # history for the predictor of the next step
+        cache[5][2] = h
         state_x[:] = x_new
         state_v[:] = v_new
         state_acc[:] = acc_new
@@ -231,10 +287,10 @@ def initial_acceleration(system, t, x, v):
     zero = np.zeros(n)
     residual = system_residual(system, t, x, v, zero)
     matrix = system_iteration_matrix(system, t, x, v, zero, 0.0, 0.0)
-    lu, pivots, order = make_newton_cache(n)
+    lu, pivots, order, profile, work, info = make_newton_cache(n)
     acc = np.empty(n)
-    if not lu_factor(matrix, lu, pivots, order):
+    if not lu_factor(matrix, lu, pivots, order, profile):
         acc[:] = np.nan
         return acc
-    lu_solve(lu, pivots, order, residual, acc)
+    lu_solve(lu, pivots, order, residual, acc, profile, work[1])
     return -acc

@@ -1,8 +1,11 @@
 """`fj-demo`: the main job until the benchmark CLI lands.
 
 An open-loop run of the paper arm (c = 0.25 mm, seated at a pose, a voltage
-step and a tool impact), its modal table beside paper Table 2, and the
-`fj-perf` speed figures. Writes results/demo_openloop.png and results/perf.md.
+step and a tool impact), its modal table beside paper Table 2, the default
+`paper` task through `gym.make("FlexJointClearance-v0")` with no PID and with
+the paper's gains (10, 23, 25), and the `fj-perf` speed figures (with the
+vector-env population of 50). Writes results/demo_openloop.png and
+results/perf.md.
 """
 from __future__ import annotations
 
@@ -66,7 +69,23 @@ def main(argv=None) -> int:
           f"peak contact force {traj.peak_contact_force.round(0).tolist()} N")
     _plot(traj, results / "demo_openloop.png")
     print(f"Wrote {results / 'demo_openloop.png'}\n")
-    return perf.main(["--profile", "--write", str(results / "perf.md")])
+    _closed_loop_task()
+    return perf.main(["--profile", "--vector", "50", "--write", str(results / "perf.md")])
+
+
+def _closed_loop_task() -> None:
+    import gymnasium as gym
+
+    from .envs import ENV_ID
+
+    env = gym.make(ENV_ID)  # the built-in default scenario, `paper`
+    print(f"{ENV_ID}, scenario `paper` (tuning mode: one step = one 5 s closed-loop episode):")
+    for label, gains in (("no PID", [0.0, 0.0, 0.0]), ("paper gains (10, 23, 25)", [10.0, 23.0, 25.0])):
+        env.reset(seed=0)
+        _, reward, _, _, info = env.step(gains)
+        print(f"  {label:<26} J = {-reward:.3f}  ripple [N·m] {np.round(info['ripple_Nm'], 2).tolist()}  "
+              f"diverged {info['diverged']}")
+    print("  (J = 7 is untuned by construction; zero gains equal no PID)\n")
 
 
 if __name__ == "__main__":

@@ -128,7 +128,11 @@ def main(argv=None) -> int:
     parser.add_argument("--no-naive", action="store_true", help="skip the (slow) naive reference")
     parser.add_argument("--profile", action="store_true", help="also time each piece of a Newton step")
     parser.add_argument("--write", metavar="PATH", help="also write the figures as Markdown to PATH")
+    parser.add_argument("--vector", type=int, default=0, metavar="N",
+                        help="also time N `paper` evaluations through the vector env against N serial ones")
     args = parser.parse_args(argv)
+    if args.vector < 0:
+        parser.error("--vector must be >= 0")
     if not (args.episode > 0 and args.naive_window > 0):
         parser.error("--episode and --naive-window must be > 0")
     result = measure_compiled(args.episode)
@@ -140,6 +144,10 @@ def main(argv=None) -> int:
     if args.profile or args.write:
         result["profile_us"] = _profile()
     result.update(measure_closed_loop())
+    if args.vector:
+        from .perf_vector import vector_figures
+
+        result["vector_env"] = vector_figures(args.vector)
     if args.write:
         _write_markdown(result, args.write)
     if args.json:
@@ -164,6 +172,10 @@ def main(argv=None) -> int:
           f"{result['controller_us_per_tick']:.1f} µs/tick = {100 * result['controller_share']:.1f}% of the episode")
     for name, micros in result.get("profile_us", {}).items():
         print(f"  {name:<36} {micros:6.2f} µs/call")
+    if "vector_env" in result:
+        from .perf_vector import markdown
+
+        print(markdown(result["vector_env"]))
     return 0
 
 
@@ -186,7 +198,8 @@ def _write_markdown(result: dict, path: str) -> None:
     lines = [
         "# Simulator performance (`fj-perf`)",
         "",
-        "Command: `fj-perf --profile --write results/perf.md` (one core; numbers from the machine that ran it).",
+        "Command: `fj-perf --profile --vector 50 --write results/perf.md` (one core, except the vector-env "
+        "figures, which use every core; numbers from the machine that ran it).",
         "",
         "| figure | value |",
         "|---|---|",
@@ -218,6 +231,10 @@ def _write_markdown(result: dict, path: str) -> None:
     if "profile_us" in result:
         lines += ["", "## Where a step's time goes", "", "| piece | µs per call |", "|---|---|"]
         lines += [f"| {name} | {micros:.2f} |" for name, micros in result["profile_us"].items()]
+    if "vector_env" in result:
+        from .perf_vector import markdown
+
+        lines += ["", markdown(result["vector_env"])]
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text("\n".join(lines) + "\n")
 

@@ -39,7 +39,7 @@ def breakdown(scenario, gains) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="paper")
-    parser.add_argument("--gains", type=float, nargs="*", default=[19.76, 16.87, -0.87, 10.0, 23.0, 25.0])
+    parser.add_argument("--gains", type=float, nargs="*", default=[19.23, 11.13, 9.03, 10.0, 23.0, 25.0])
     parser.add_argument("--write", type=Path, default=None)
     args = parser.parse_args(argv)
     scenario = make_scenario(args.scenario)
@@ -47,7 +47,7 @@ def main(argv=None) -> None:
     rows = [breakdown(scenario, g) for g in cases]
     fmt = lambda a, d=2: ", ".join(f"{v:.{d}f}" for v in a)  # noqa: E731
     lines = [f"# Cost breakdown on `{args.scenario}`", "",
-             f"`python scripts/cost_breakdown.py --scenario {args.scenario}`. J = Σ_j A_j/A⁰_j + max_j T_j/T⁰ "
+             f"`python scripts/cost_breakdown.py --scenario {args.scenario} --gains {' '.join(f'{g:g}' for g in args.gains)}`. J = Σ_j A_j/A⁰_j + max_j T_j/T⁰ "
              "(+ penalties); J = 7 is untuned. Pulse = the impact pulse and the 20 ms after it; after = the rest "
              "of the evaluation window.", "",
              "| gains | J | settling term | A_j/A⁰_j (joints 1–6) | half p-p in pulse [N·m] | half p-p after [N·m] "

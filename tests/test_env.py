@@ -268,3 +268,17 @@ def test_rgb_array_render():
     for image in (before, after):
         assert image.dtype == np.uint8 and image.ndim == 3 and image.shape[2] == 3
     assert not np.array_equal(before, after)  # the torque curves appear
+
+
+def test_per_joint_gains_equal_to_shared_ones_give_the_same_run():
+    shared = gym.make(fj_gym.ENV_ID, scenario=TINY)
+    per_joint = gym.make(fj_gym.ENV_ID, scenario=TINY, per_joint=True)
+    shared.reset(seed=0)
+    per_joint.reset(seed=0)
+    gains = np.array([6.0, 12.0, -4.0])
+    a, b = shared.step(gains), per_joint.step(np.tile(gains, 6))
+    assert a[1] == b[1] and same(a[4]["ripple_Nm"], b[4]["ripple_Nm"])
+    per_joint.reset(seed=0)
+    only_first = np.zeros(18)
+    only_first[:3] = gains  # PID on joint 1 only: a different run
+    assert per_joint.step(only_first)[1] != a[1]

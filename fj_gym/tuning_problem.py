@@ -17,6 +17,7 @@ from optimizers.problem import FunctionProblem
 from .envs import ENV_ID
 
 DEFAULT_BATCH = 50
+KEPT_VECTOR_ENVS = 8
 
 
 class TuningProblem(FunctionProblem):
@@ -74,7 +75,12 @@ class TuningProblem(FunctionProblem):
 
     # ----------------------------------------------------------------------
     def _vector_env(self, n: int):
-        if n not in self._vector_envs:
+        """A vector env of n sub-envs; a few sizes are kept (tuners repeat their batch sizes)."""
+        if n in self._vector_envs:
+            self._vector_envs[n] = self._vector_envs.pop(n)  # most recently used last
+        else:
+            while len(self._vector_envs) >= KEPT_VECTOR_ENVS:
+                self._vector_envs.pop(next(iter(self._vector_envs))).close()
             self._vector_envs[n] = gym.make_vec(self.env_id, num_envs=n, vectorization_mode="vector_entry_point",
                                                 **self.env_kwargs)
         return self._vector_envs[n]

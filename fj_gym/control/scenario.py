@@ -83,7 +83,10 @@ def _array(value, name: str, length: int, *, scalar_ok: bool = True) -> np.ndarr
     return array
 
 
-def _scalar(value, name: str) -> float:
+def finite_number(value, name: str) -> float:
+    """float(value), or a ValueError that starts with name (bools, non-numbers, NaN and inf)."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name}: expected a number, got {value!r}")
     try:
         value = float(value)
     except (TypeError, ValueError):
@@ -152,7 +155,7 @@ class Scenario:
             put(name, _array(getattr(self, name), name, length, scalar_ok=(length == N_JOINTS)))
         for name in ("duration_s", "control_period_s", "payload_kg", "nominal_payload_kg", "impact_time_s",
                      "impact_duration_s", "impact_peak_N", "ramp_s", "friction_scale"):
-            put(name, _scalar(getattr(self, name), name))
+            put(name, finite_number(getattr(self, name), name))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed: expected a nonnegative integer, got {self.seed!r}")
         put("seed", int(self.seed))

@@ -331,9 +331,12 @@ class FlexJointClearanceEnv(gym.Env):
 
     # ----------------------------------------------------------- internals
     def _finish_tuning(self, clipped):
-        self._traj = trajectory(self._episode)
-        metrics = score(self.scenario, self._traj, self._baseline, self.weights)
+        traj = trajectory(self._episode)
+        metrics = score(self.scenario, traj, self._baseline, self.weights)
         self._done = True
+        # Keep only what render needs: a population of envs would otherwise hold every episode's buffers.
+        self._episode = None
+        self._traj = traj if self.render_mode is not None else None
         info = metrics_info(metrics)
         info.update(gains=self._gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
         return self._observation(self._response(metrics)), -float(metrics.cost), True, False, info
@@ -367,8 +370,10 @@ class FlexJointClearanceEnv(gym.Env):
                 "diverged": bool(diverged), "diverged_reason": reason, "scenario": scenario.name}
         if terminated:
             self._done = True
-            self._traj = trajectory(episode)
-            info["episode_metrics"] = metrics_info(score(scenario, self._traj, baseline, self.weights))
+            traj = trajectory(episode)
+            info["episode_metrics"] = metrics_info(score(scenario, traj, baseline, self.weights))
+            self._episode = None
+            self._traj = traj if self.render_mode is not None else None
         stats = np.concatenate([rms_ratio, peak_ratio, log_tracking])
         observation = self._observation(stats, self.normalized(self._gains), elapsed / scenario.duration_s)
         return observation, -cost, bool(terminated), False, info
@@ -389,29 +394,26 @@ class FlexJointClearanceEnv(gym.Env):
         return np.clip(vector.astype(np.float32), self._obs_low, self._obs_high)
 
     def _draw(self, figure):
-        episode = self._episode
+        episode, scenario = self._episode, self.scenario or self._base
         if self._traj is not None:
             traj = self._traj
         elif episode is not None and episode.rows:
             traj = trajectory(episode)
         else:
             traj = None
-        system = episode.system if episode is not None else None
-        if system is None:
-            system = start_episode(self.scenario or self._base, DEFAULT_GAINS, DEFAULT_STEP).system
-        nominal = _nominal_chain(self.scenario or self._base)
+        layout = _nominal_layout(scenario)
         if traj is None or len(traj.t) == 0:
-            q = (self.scenario or self._base).q0
-            draw(figure, nominal, system.tool_point, [], np.zeros((0, 6)), np.zeros((0, 6)), q, "no run yet")
+            draw(figure, layout.chain, layout.tool_point, [], np.zeros((0, 6)), np.zeros((0, 6)), scenario.q0,
+                 "no run yet")
             return
-        title = f"{(self.scenario or self._base).name}: gains {np.round(self._gains, 2).tolist()}"
-        draw(figure, nominal, system.tool_point, traj.t, traj.spring_torque, traj.tau_pre, traj.q[-1], title)
+        title = f"{scenario.name}: gains {np.round(self._gains, 2).tolist()}"
+        draw(figure, layout.chain, layout.tool_point, traj.t, traj.spring_torque, traj.tau_pre, traj.q[-1], title)
 
 
-def _nominal_chain(scenario):
+def _nominal_layout(scenario):
     from ..dynamics.build import build_chain
 
-    return build_chain(scenario.nominal_arm(), ideal=True).chain
+    return build_chain(scenario.nominal_arm(), ideal=True)
 
 
 def metrics_info(metrics: EpisodeMetrics) -> dict:

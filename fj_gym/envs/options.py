@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.scenario import N_JOINTS, RANDOMIZABLE, Scenario, make_scenario, randomized
+from ..control.scenario import N_JOINTS, RANDOMIZABLE, Scenario, finite_number, make_scenario, randomized
 
 #: Range of each scalar option; these are also the observation bounds of the descriptor.
 LIMITS = {
@@ -21,18 +21,6 @@ LIMITS = {
 #: Keys `reset(options=...)` takes. impact_time_s must lie in (0, duration) of the scenario.
 OPTION_KEYS = ("clearance_mm", "payload_kg", "impact_time_s", "impact_peak_N", "impact_duration_s",
                "impact_direction", "friction_scale", "randomize")
-
-
-def _scalar(key: str, value) -> float:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{key}: expected a number, got {value!r}")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{key}: expected a number, got {value!r}") from None
-    if not np.isfinite(number):
-        raise ValueError(f"{key}: must be finite, got {value!r}")
-    return number
 
 
 def _in_limits(key: str, value: np.ndarray, scenario: Scenario) -> None:
@@ -74,7 +62,7 @@ def _ranges(scenario: Scenario, ranges) -> dict:
         if key == "clearance_mm":
             lo, hi = _clearance(lo), _clearance(hi)
         else:
-            lo, hi = np.array([_scalar(key, lo)]), np.array([_scalar(key, hi)])
+            lo, hi = np.array([finite_number(lo, key)]), np.array([finite_number(hi, key)])
         if np.any(lo > hi):
             raise ValueError(f"randomize[{key!r}]: need lo <= hi (got {pair!r})")
         try:
@@ -112,7 +100,7 @@ def check_options(options, scenario: Scenario) -> dict:
                 raise ValueError(f"impact_direction: expected a finite nonzero 3-vector, got {value!r}")
             out[key] = direction
         else:
-            out[key] = _scalar(key, value)
+            out[key] = finite_number(value, key)
             _in_limits(key, np.array([out[key]]), scenario)
     return out
 

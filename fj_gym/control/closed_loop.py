@@ -1,7 +1,7 @@
 """The closed loop: plant + adaptive backstepping + PID, compiled end to end.
 
 The core is `advance_loop(system, nominal, gains, pid, pid_on, state, tick_end)`, a
-pure function of plain arrays (Brax style): it advances one episode's `LoopState`
+function of plain arrays only (Brax style): it advances one episode's `LoopState`
 in place up to a control tick, so an episode can run whole (tuning) or segment
 by segment with new PID gains per segment (scheduling). `advance_loops` runs a
 batch of them over the cores with numba prange; `run_episodes` is its Python
@@ -76,8 +76,9 @@ LoopState = namedtuple("LoopState", [
 ])
 LoopState.__doc__ = """Everything one closed-loop episode carries between segments, as plain arrays.
 
-A pure `advance_loop(system, nominal, gains, pid, pid_on, state, tick_end)` mutates it in place; the
-output buffers (out_*) are preallocated for the whole episode and filled as rows are reached."""
+`advance_loop(system, nominal, gains, pid, pid_on, state, tick_end)`, a compiled function of plain
+arrays, advances it in place; the output buffers (out_*) are preallocated for the whole episode and
+filled as rows are reached."""
 
 
 @njit(cache=True)
@@ -217,6 +218,15 @@ class Episode:
     def rows(self) -> int:
         return int(self.state.counters[ROW])
 
+    @property
+    def diverged(self) -> bool:
+        return self.status == DIVERGED
+
+    @property
+    def diverged_at_s(self) -> float:
+        """Time the episode ended as diverged [s], −1 otherwise."""
+        return float(self.state.reals[DIVERGED_AT])
+
 
 def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains | None = None, impact=None,
                  step: StepControl | None = None, output_period: float = 1e-3,
@@ -297,7 +307,7 @@ def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTraj
         normal_force=state.out_force[:row].copy(), tool_position=state.out_tool[:row].copy(), diagnostics=diags,
         contact_events=system.contact_events.copy(), contact_onsets=system.event_log[:count].copy(),
         peak_contact_force=system.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
-        diverged=episode.status == DIVERGED, diverged_at_s=float(state.reals[DIVERGED_AT]),
+        diverged=episode.diverged, diverged_at_s=episode.diverged_at_s,
         steps=int(state.stats[0]), rejected_steps=int(state.stats[1]), wall_s=wall_s)
 
 

@@ -180,6 +180,7 @@ class FlexJointClearanceEnv(gym.Env):
                                         "impact_duration_s": impact_duration_s,
                                         "impact_direction": impact_direction, "friction_scale": friction_scale,
                                         "randomize": randomize}, self._base)
+        # Cross-field checks of the defaults (e.g. the pulse must end by T) now, not at the first reset.
         apply_options(self._base, {k: v for k, v in self._defaults.items() if k != "randomize"}, None)
         self.gain_dim = 18 if self.per_joint else 3
         self.gain_low = np.tile(GAIN_LOW, 6 if self.per_joint else 1)
@@ -353,7 +354,7 @@ class FlexJointClearanceEnv(gym.Env):
         ripple0 = baseline.ripple_Nm if baseline is not None else np.ones(6)
         rms_ratio, peak_ratio, log_tracking, rms = features.segment_statistics(error, tracking, rms0, ripple0)
         elapsed = episode.tick * scenario.control_period_s
-        diverged = episode.status == 2 or baseline is None
+        diverged = episode.diverged or baseline is None
         if diverged:
             cost = float(self.weights.divergence_penalty)
         else:
@@ -361,8 +362,8 @@ class FlexJointClearanceEnv(gym.Env):
             cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s), self.weights.cap)
         terminated = episode.done or diverged
         reason = ""
-        if episode.status == 2:
-            reason = f"diverged at t = {state.reals[4]:.3f} s"
+        if episode.diverged:
+            reason = f"diverged at t = {episode.diverged_at_s:.3f} s"
         elif baseline is None:
             reason = "the no-PID baseline of this scenario and controller diverged"
         info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),

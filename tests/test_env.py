@@ -55,12 +55,15 @@ def test_raw_gain_box_only_draws_the_normalisation_advice():
     """Without normalize_actions the action space is the paper's gain box; both checkers then
     warn exactly one thing, that they recommend a [-1, 1] box (which normalize_actions gives)."""
     from gymnasium.utils.env_checker import check_env as gym_check
+    from stable_baselines3.common.env_checker import check_env as sb3_check
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        gym_check(gym.make(fj_gym.ENV_ID, scenario=TINY).unwrapped)
-    messages = {str(w.message) for w in caught}
-    assert len(messages) == 1 and "normalized" in messages.pop()
+    for check, env in ((gym_check, gym.make(fj_gym.ENV_ID, scenario=TINY).unwrapped),
+                       (sb3_check, gym.make(fj_gym.ENV_ID, scenario=TINY))):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check(env)
+        messages = {str(w.message) for w in caught}
+        assert len(messages) == 1 and "normalized" in messages.pop()
 
 
 @pytest.mark.parametrize("mode", ["tuning", "scheduling"])
@@ -282,3 +285,20 @@ def test_per_joint_gains_equal_to_shared_ones_give_the_same_run():
     only_first = np.zeros(18)
     only_first[:3] = gains  # PID on joint 1 only: a different run
     assert per_joint.step(only_first)[1] != a[1]
+
+
+def test_scheduling_with_constant_gains_reproduces_the_tuning_episode():
+    """Segments of 50 ms with unchanged gains are the whole episode, bit for bit."""
+    gains = np.array([10.0, 23.0, 25.0])
+    tuning = gym.make(fj_gym.ENV_ID, scenario=TINY)
+    tuning.reset(seed=0)
+    _, reward, _, _, info = tuning.step(gains)
+    scheduling = gym.make(fj_gym.ENV_ID, scenario=TINY, mode="scheduling")
+    scheduling.reset(seed=0)
+    steps, terminated = 0, False
+    while not terminated:
+        _, _, terminated, _, last = scheduling.step(gains)
+        steps += 1
+    assert steps == 6  # 0.3 s in 50 ms segments
+    assert last["episode_metrics"]["cost"] == -reward
+    assert same(last["episode_metrics"]["ripple_Nm"], info["ripple_Nm"])

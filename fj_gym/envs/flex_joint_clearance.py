@@ -77,7 +77,8 @@ class FlexJointClearanceEnv(gym.Env):
     In tuning mode the observation returned by `reset` carries the response
     features of the scenario's no-PID run, and the one returned by `step` those
     of the run with the chosen gains. In scheduling mode `reset` returns zero
-    segment statistics and zero (centre-of-box) gains.
+    segment ratios, the lowest log-tracking value (−9) and zero (centre-of-box)
+    gains.
 
     ## Rewards
 

@@ -16,8 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 import fj_gym
-
-LOW, HIGH = np.array([-20.0, -30.0, -30.0]), np.array([20.0, 30.0, 30.0])
+from fj_gym.envs.flex_joint_clearance import GAIN_HIGH as HIGH, GAIN_LOW as LOW
 
 
 def actions(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -50,6 +50,17 @@ school, while a vector env still gets one batch across all fish per round
 (per generation: at most 1 + try_number probe rounds, which shrink fast as
 fish find better points, then the move batch).
 
+Padding (``pad_multiple``, default 2): a probe round late in a generation
+often holds one or three points, and a vector env with two threads then
+leaves a core idle for a whole episode. Fish that have finished probing
+already know their moves, which the move batch would evaluate anyway; such a
+round is topped up with some of them until its new points are a multiple of
+``pad_multiple``. This regroups evaluations and changes nothing else: the same
+points are evaluated, each once, and every fish decides exactly as before
+(tested), except that when the budget runs out mid-generation a different
+subset of that generation's points has been evaluated. ``pad_multiple=1``
+turns it off.
+
 What is identical between the schedules: every behaviour of fish i in
 generation g draws from its own random stream (``SeedSequence(seed,
 spawn_key=(g, i, behaviour))``), so given the same school a fish makes the
@@ -104,6 +115,9 @@ class ArtificialFishSwarm(AskTellTuner):
         Cost -> food-concentration rule of the crowding test.
     max_generations : int >= 1 or None
         Stop after this many generations (None: run until the budget is spent).
+    pad_multiple : int >= 1
+        Batched schedule: top probe rounds up with already-known moves to a multiple of this many
+        new points (the vector env's thread count; 1: off). Regroups evaluations only.
     """
 
     def __init__(
@@ -121,6 +135,7 @@ class ArtificialFishSwarm(AskTellTuner):
         schedule: str = "batched",
         food: str = "rank",
         max_generations: int | None = None,
+        pad_multiple: int = 2,
     ):
         super().__init__(bounds, seed, budget)
         self.n_fish = positive_int("n_fish", n_fish, minimum=2)
@@ -129,6 +144,7 @@ class ArtificialFishSwarm(AskTellTuner):
         self.max_generations = None if max_generations is None else positive_int(
             "max_generations", max_generations
         )
+        self.pad_multiple = positive_int("pad_multiple", pad_multiple)
         self.settings = fish.FishSettings(
             visual=positive_float("visual", visual),
             step=positive_float("step", step),
@@ -195,6 +211,20 @@ class ArtificialFishSwarm(AskTellTuner):
                 self._known[key] = float(cost)
         return [self._known[key] for key in keys]
 
+    def _padding(self, points: list, candidates: list) -> list:
+        """Unknown points from ``candidates`` that round the new points of ``points`` up to a
+        multiple of ``pad_multiple`` (fewer if the candidates run out)."""
+        new = {_key(p) for p in points} - self._known.keys()
+        padding = []
+        for point in candidates:
+            if len(new) % self.pad_multiple == 0:
+                break
+            key = _key(point)
+            if key not in self._known and key not in new:
+                new.add(key)
+                padding.append(point)
+        return padding
+
     def _programs(self, school: fish.School, i: int) -> dict:
         programs = {}
         for number, behaviour in enumerate(_BEHAVIOUR_ORDER):
@@ -212,12 +242,15 @@ class ArtificialFishSwarm(AskTellTuner):
             for behaviour, program in self._programs(school, i).items():
                 programs[(i, behaviour)] = program
                 requests[(i, behaviour)] = next(program)
-        # Probe rounds: the next probe of every program still deciding.
+        # Probe rounds: the next probe of every program still deciding, topped up with moves
+        # already decided (see "Padding").
         while True:
             probing = [key for key, (kind, _) in requests.items() if kind == fish.PROBE]
             if not probing:
                 break
-            costs = yield from self._evaluate([requests[key][1] for key in probing])
+            points = [requests[key][1] for key in probing]
+            decided = [requests[key][1] for key, (kind, _) in requests.items() if kind == fish.MOVE]
+            costs = yield from self._evaluate(points + self._padding(points, decided))
             for key, cost in zip(probing, costs):
                 requests[key] = programs[key].send(cost)
         # One batch with every candidate move of every fish.

@@ -226,6 +226,35 @@ def test_batched_schedule_asks_all_fish_moves_in_one_batch():
     assert tuner.generation == 1
 
 
+def test_padding_regroups_evaluations_and_changes_nothing_else():
+    """Claim: padding probe rounds with decided moves evaluates the same points (each once) and
+    leaves every fish where it would be; it only removes rounds of an odd number of points."""
+    bounds = [[-5.12, 5.12]] * 3
+    runs = {}
+    for pad in (1, 2, 3):
+        tuner = make("afsa", bounds=bounds, seed=5, n_fish=12, visual=1.5, step=0.3, try_number=8,
+                     max_generations=8, pad_multiple=pad)
+        sizes, seen = [], []
+        while not tuner.stop():
+            X = tuner.ask()
+            sizes.append(len(X))
+            seen.extend(map(tuple, X))
+            tuner.tell(X, rastrigin(X))
+        runs[pad] = (tuner, np.array(sizes), seen)
+    plain, _, seen_plain = runs[1]
+    assert len(seen_plain) == len(set(seen_plain))
+    for pad in (2, 3):
+        tuner, sizes, seen = runs[pad]
+        assert sorted(seen) == sorted(seen_plain), "padding changed which points are evaluated"
+        np.testing.assert_array_equal(tuner.positions, plain.positions)
+        np.testing.assert_array_equal(tuner.costs, plain.costs)
+        assert tuner.result.best_cost == plain.result.best_cost
+        assert len(sizes) <= len(runs[1][1])
+    odd = lambda sizes: int(np.sum(sizes % 2 == 1))
+    assert odd(runs[1][1]) > 10, "the unpadded schedule should have odd rounds to remove"
+    assert odd(runs[2][1]) < odd(runs[1][1]) / 4
+
+
 @pytest.mark.parametrize("schedule", ["batched", "sequential"])
 def test_never_asks_a_known_point_and_never_exceeds_the_budget(schedule):
     # A 1-D box whose walls are hit often: clipped points repeat and must not be re-asked.
@@ -259,7 +288,7 @@ def test_behaviour_counts_cover_every_fish_move():
 @pytest.mark.parametrize(
     "settings",
     [dict(try_number=0), dict(crowding=0.0), dict(scale="relative"), dict(schedule="async"),
-     dict(food="raw"), dict(max_generations=0)],
+     dict(food="raw"), dict(max_generations=0), dict(pad_multiple=0)],
 )
 def test_bad_settings_raise_value_error(settings):
     # n_fish, visual, step, budget and bounds: tests/test_optimizers_bad_input.py

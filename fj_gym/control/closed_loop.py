@@ -223,10 +223,25 @@ class Episode:
     def diverged(self) -> bool:
         return self.status == DIVERGED
 
+    def copy(self) -> "Episode":
+        """An independent episode in the same state: every writable array is copied (dtype, shape
+        and memory order kept, so numba sees the same types); read-only arrays are shared."""
+        return Episode(_copied(self.system), _copied(self.nominal), self.gains.copy(), _copied(self.state))
+
     @property
     def diverged_at_s(self) -> float:
         """Time the episode ended as diverged [s], −1 otherwise."""
         return float(self.state.reals[DIVERGED_AT])
+
+
+def _copied(value):
+    """`value` with its writable arrays copied, recursing into (named) tuples."""
+    if isinstance(value, np.ndarray):
+        return value.copy(order="K") if value.flags.writeable else value
+    if isinstance(value, tuple):
+        items = [_copied(item) for item in value]
+        return type(value)(*items) if hasattr(value, "_fields") else tuple(items)
+    return value
 
 
 def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains | None = None, impact=None,

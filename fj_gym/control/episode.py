@@ -24,6 +24,7 @@ from .scenario import Scenario, reference
 DEFAULT_GAINS = ControllerGains()
 DEFAULT_STEP = StepControl()
 BASELINE_CACHE_SIZE = 256
+EPISODE_TEMPLATE_CACHE_SIZE = 16  # each holds a whole episode's output buffers (~2.5 MB for `paper`)
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class Baseline:
 
 
 _BASELINES: OrderedDict = OrderedDict()
+_EPISODE_TEMPLATES: OrderedDict = OrderedDict()
 
 
 def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
@@ -55,7 +57,30 @@ def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DE
 
 def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP,
                   plant_overrides: dict | None = None) -> Episode:
-    """An Episode of the scenario at tick 0, ready for `run_episodes`."""
+    """An Episode of the scenario at tick 0, ready for `run_episodes`.
+
+    Building one (plant and nominal models, their validation, the seated initial state) is serial
+    Python, ~6 ms, while the cores wait; a tuner starts thousands from one scenario. So a fresh
+    episode of each recent (scenario, gains, step, overrides) is kept as a template, never run,
+    and each call returns a copy of it: the same arrays, bit for bit.
+    """
+    try:
+        key = (scenario, gains, step, tuple(sorted((plant_overrides or {}).items())))
+        hash(key)
+    except TypeError:  # an unhashable override (an array): build it afresh
+        return _new_episode(scenario, gains, step, plant_overrides)
+    template = _EPISODE_TEMPLATES.get(key)
+    if template is None:
+        template = _new_episode(scenario, gains, step, plant_overrides)
+        _EPISODE_TEMPLATES[key] = template
+        while len(_EPISODE_TEMPLATES) > EPISODE_TEMPLATE_CACHE_SIZE:
+            _EPISODE_TEMPLATES.popitem(last=False)
+    else:
+        _EPISODE_TEMPLATES.move_to_end(key)
+    return template.copy()
+
+
+def _new_episode(scenario, gains, step, plant_overrides) -> Episode:
     plant = scenario.arm(**(plant_overrides or {}))
     return make_episode(plant, scenario.nominal_arm(), reference(scenario), scenario.q0, gains, scenario.impact(),
                         step, control_period=scenario.control_period_s)

@@ -1,0 +1,71 @@
+"""`start_episode` hands out copies of a cached, never-run template episode (serial set-up is
+~6 ms a candidate otherwise). Copies must be independent and bit-identical to a fresh build."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import typeof
+
+from fj_gym.control import episode as episode_module
+from fj_gym.control.closed_loop import run_episodes, trajectory
+from fj_gym.control.episode import DEFAULT_GAINS, DEFAULT_STEP, start_episode
+from fj_gym.control.scenario import make_scenario
+
+
+def _arrays(value, path="episode"):
+    """(path, array) for every array inside an episode's (named) tuples."""
+    if isinstance(value, np.ndarray):
+        yield path, value
+    elif isinstance(value, tuple):
+        names = getattr(value, "_fields", range(len(value)))
+        for name, item in zip(names, value):
+            yield from _arrays(item, f"{path}.{name}")
+
+
+def _episode_arrays(episode):
+    for part in ("system", "nominal", "state"):
+        yield from _arrays(getattr(episode, part), part)
+    yield "gains", episode.gains
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return make_scenario("short")
+
+
+def test_copies_share_no_writable_memory_and_keep_numba_types(scenario):
+    first = start_episode(scenario)
+    second = start_episode(scenario)
+    fresh = episode_module._new_episode(scenario, DEFAULT_GAINS, DEFAULT_STEP, None)
+    pairs = list(zip(_episode_arrays(first), _episode_arrays(second), _episode_arrays(fresh)))
+    assert len(pairs) > 100
+    for (path, a), (_, b), (_, c) in pairs:
+        if a.flags.writeable:
+            assert not np.shares_memory(a, b), f"{path} is shared between two started episodes"
+        assert typeof(a) == typeof(c), f"{path}: {typeof(a)} != {typeof(c)} (a new compiled specialisation)"
+        np.testing.assert_array_equal(a, c, err_msg=path)
+
+
+def test_a_started_episode_runs_bitwise_like_a_fresh_build_and_leaves_the_template_alone(scenario):
+    key = (scenario, DEFAULT_GAINS, DEFAULT_STEP, ())
+    start_episode(scenario)
+    template = episode_module._EPISODE_TEMPLATES[key]
+    before = [(path, array.copy()) for path, array in _episode_arrays(template)]
+    pid = np.tile([10.0, 23.0, 25.0], (2, 6, 1))
+    copied = start_episode(scenario)
+    fresh = episode_module._new_episode(scenario, DEFAULT_GAINS, DEFAULT_STEP, None)
+    run_episodes([copied, fresh], pid, np.ones(2, dtype=bool))
+    a, b = trajectory(copied), trajectory(fresh)
+    assert a.steps == b.steps > 0
+    for name in ("q", "spring_torque", "voltage", "normal_force", "tool_position"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for (path, array), (_, saved) in zip(_episode_arrays(template), before):
+        np.testing.assert_array_equal(array, saved, err_msg=f"running a copy changed the template's {path}")
+    assert template.tick == 0
+
+
+def test_unhashable_overrides_bypass_the_cache(scenario):
+    count = len(episode_module._EPISODE_TEMPLATES)
+    episode = start_episode(scenario, plant_overrides={"stiffness": np.full(6, 5.0e3)})
+    assert len(episode_module._EPISODE_TEMPLATES) == count
+    np.testing.assert_array_equal(episode.system.stiffness, np.full(6, 5.0e3))

@@ -38,7 +38,8 @@ start of the generation and runs their programs in lock-step:
    of every fish still deciding; a fish whose probe succeeds stops probing,
    exactly as the sequential prey would;
 2. *one move batch*: each ask() holds every fish's candidate moves (swarm or
-   its fallback, follow or its fallback), all fish together;
+   its fallback, follow or its fallback), all fish together, less those
+   already evaluated as padding (below);
 3. every fish takes the better of its two moves, all at once.
 
 Why not a single batch per generation: whether a prey's next try is needed
@@ -54,12 +55,12 @@ Padding (``pad_multiple``, default 2): a probe round late in a generation
 often holds one or three points, and a vector env with two threads then
 leaves a core idle for a whole episode. Fish that have finished probing
 already know their moves, which the move batch would evaluate anyway; such a
-round is topped up with some of them until its new points are a multiple of
-``pad_multiple``. This regroups evaluations and changes nothing else: the same
-points are evaluated, each once, and every fish decides exactly as before
-(tested), except that when the budget runs out mid-generation a different
-subset of that generation's points has been evaluated. ``pad_multiple=1``
-turns it off.
+round is topped up with some of them (first decided, first taken) until its
+new points are a multiple of ``pad_multiple``. This regroups evaluations and
+changes nothing else: the same points are evaluated, each once, and every
+fish decides exactly as before (tested), except that when the budget runs out
+mid-generation a different subset of that generation's points has been
+evaluated. ``pad_multiple=1`` turns it off.
 
 What is identical between the schedules: every behaviour of fish i in
 generation g draws from its own random stream (``SeedSequence(seed,
@@ -76,6 +77,8 @@ inside a batch are asked once.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
@@ -197,11 +200,21 @@ class ArtificialFishSwarm(AskTellTuner):
             else:
                 yield from self._sequential_generation()
 
-    def _evaluate(self, points: list):
-        """Costs of ``points``; only points never evaluated before are yielded (once each)."""
+    def _evaluate(self, points: list, padding=None):
+        """Costs of ``points``; only points never evaluated before are yielded (once each).
+
+        ``padding``: a deque of further points (decided moves) from which unknown ones are added,
+        leftmost first, until the new points are a multiple of ``pad_multiple``; their costs are
+        remembered, not returned. Each point leaves the deque once, so padding costs O(points).
+        """
         keys = [_key(p) for p in points]
         unknown: dict[bytes, np.ndarray] = {}
         for key, point in zip(keys, points):
+            if key not in self._known and key not in unknown:
+                unknown[key] = point
+        while padding and unknown and len(unknown) % self.pad_multiple:
+            point = padding.popleft()
+            key = _key(point)
             if key not in self._known and key not in unknown:
                 unknown[key] = point
         if unknown:
@@ -210,20 +223,6 @@ class ArtificialFishSwarm(AskTellTuner):
             for key, cost in zip(unknown, costs):
                 self._known[key] = float(cost)
         return [self._known[key] for key in keys]
-
-    def _padding(self, points: list, candidates: list) -> list:
-        """Unknown points from ``candidates`` that round the new points of ``points`` up to a
-        multiple of ``pad_multiple`` (fewer if the candidates run out)."""
-        new = {_key(p) for p in points} - self._known.keys()
-        padding = []
-        for point in candidates:
-            if len(new) % self.pad_multiple == 0:
-                break
-            key = _key(point)
-            if key not in self._known and key not in new:
-                new.add(key)
-                padding.append(point)
-        return padding
 
     def _programs(self, school: fish.School, i: int) -> dict:
         programs = {}
@@ -238,21 +237,23 @@ class ArtificialFishSwarm(AskTellTuner):
         school = fish.School(self.positions.copy(), self.costs.copy())
         programs = {}
         requests = {}
+        decided = deque()  # moves known before the move batch: padding for probe rounds
         for i in range(self.n_fish):
             for behaviour, program in self._programs(school, i).items():
                 programs[(i, behaviour)] = program
                 requests[(i, behaviour)] = next(program)
-        # Probe rounds: the next probe of every program still deciding, topped up with moves
-        # already decided (see "Padding").
+                if requests[(i, behaviour)][0] == fish.MOVE:
+                    decided.append(requests[(i, behaviour)][1])
+        # Probe rounds: the next probe of every program still deciding (see "Padding").
         while True:
             probing = [key for key, (kind, _) in requests.items() if kind == fish.PROBE]
             if not probing:
                 break
-            points = [requests[key][1] for key in probing]
-            decided = [requests[key][1] for key, (kind, _) in requests.items() if kind == fish.MOVE]
-            costs = yield from self._evaluate(points + self._padding(points, decided))
+            costs = yield from self._evaluate([requests[key][1] for key in probing], decided)
             for key, cost in zip(probing, costs):
                 requests[key] = programs[key].send(cost)
+                if requests[key][0] == fish.MOVE:
+                    decided.append(requests[key][1])
         # One batch with every candidate move of every fish.
         moving = list(requests)
         costs = yield from self._evaluate([requests[key][1] for key in moving])

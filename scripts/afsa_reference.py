@@ -142,7 +142,7 @@ def markdown(rows: list[tuple[Case, dict]], seeds: int) -> str:
             f"| {stats['successes']}/{stats['seeds']} |"
         )
     lines += ["", NOTE]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines)  # NOTE ends with its newline
 
 
 NOTE = """## Comparison with published AFSA behaviour

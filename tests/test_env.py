@@ -236,7 +236,7 @@ def test_tuning_problem_per_joint_and_bad_settings():
 
 
 @pytest.mark.parametrize("mode", ["tuning", "scheduling"])
-def test_wrappers_and_a_tiny_ppo_run(mode):
+def test_wrappers_and_a_tiny_ppo_run(mode, tmp_path, monkeypatch):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
@@ -254,6 +254,7 @@ def test_wrappers_and_a_tiny_ppo_run(mode):
     def make():
         return gym.make(fj_gym.ENV_ID, scenario=TINY, mode=mode, normalize_actions=True)
 
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3 otherwise leaves an empty log folder in /tmp
     venv = VecNormalize(DummyVecEnv([make]))
     model = PPO("MlpPolicy", venv, n_steps=50, batch_size=25, n_epochs=1, seed=0, device="cpu")
     model.learn(total_timesteps=200)

@@ -34,6 +34,7 @@ def _episodes(count: int) -> float:
 
 def _process(rounds: int, barrier, results) -> None:
     _episodes(1)  # compile and caches
+    barrier.wait()  # everyone warm before the first round
     for _ in range(rounds):
         barrier.wait()
         results.put(_episodes(1))
@@ -47,6 +48,7 @@ def measure(rounds: int) -> dict:
     for worker in workers:
         worker.start()
     _episodes(1)
+    barrier.wait()  # the workers' warm-up must not overlap the first round
     alone, threads, processes = [], [], []
     for _ in range(rounds):
         alone.append(_episodes(1))

@@ -143,9 +143,7 @@ def latched_or_pre_rate(latch, pre_rate, floor):
 @njit(cache=True)
 def approach_speed(system, j):
     """Latched δ̇⁽⁻⁾ [m/s]; before the latch is set, the pre-step normal rate."""
-    if system.latch[j] > 0.0:
-        return system.latch[j]
-    return max(system.pre_rate[j], system.approach_floor[0])
+    return latched_or_pre_rate(system.latch[j], system.pre_rate[j], system.approach_floor[0])
 
 
 @njit(cache=True)

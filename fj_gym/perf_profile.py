@@ -6,10 +6,10 @@ import time
 import numpy as np
 from numba import njit
 
-from .integrators.genalpha import make_newton_cache
+from .integrators.genalpha import factor_newton, make_newton_cache, solve_newton
 from .integrators.interface import borrowed, system_commit, system_iteration_matrix, system_residual
 from .control.backstepping import controller_step
-from .integrators.linalg import lu_factor, lu_solve
+from .dynamics.arm_system import drive_links
 
 
 @njit(cache=True)
@@ -31,22 +31,22 @@ def _time_matrix(system, x, v, acc, repeats):
 
 
 @njit(cache=True)
-def _time_factor(matrix, repeats):
-    lu, pivots, order, profile, work, info = make_newton_cache(matrix.shape[0])
+def _time_factor(matrix, links, repeats):
+    lu, pivots, order, profile, work, info, drive = make_newton_cache(matrix.shape[0], links)
     for _ in range(repeats):
-        lu_factor(matrix, lu, pivots, order, profile)
+        factor_newton(matrix, lu, pivots, order, profile, drive)
     return lu[0, 0]
 
 
 @njit(cache=True)
-def _time_solve(matrix, repeats):
+def _time_solve(matrix, links, repeats):
     n = matrix.shape[0]
-    lu, pivots, order, profile, work, info = make_newton_cache(n)
-    lu_factor(matrix, lu, pivots, order, profile)
+    lu, pivots, order, profile, work, info, drive = make_newton_cache(n, links)
+    factor_newton(matrix, lu, pivots, order, profile, drive)
     rhs = np.ones(n)
     out = np.empty(n)
     for _ in range(repeats):
-        lu_solve(lu, pivots, order, rhs, out, profile, work[1])
+        solve_newton(lu, pivots, order, profile, drive, rhs, out, work[1])
     return out[0]
 
 
@@ -68,12 +68,13 @@ def profile_components(system, x, v, repeats: int = 20000) -> dict:
     """Microseconds per call of each piece of a Newton step, at state (x, v)."""
     acc = np.zeros_like(x)
     matrix = _matrix(system, x, v, acc)
+    links = drive_links(system)  # as the closed loop's Newton cache declares them
     timings = {}
     for name, func, args in [
         ("residual (RNEA + forces)", _time_residual, (system, x, v, acc)),
         ("iteration matrix (tangents; CRBA reused while q moves < 1 mrad)", _time_matrix, (system, x, v, acc)),
-        ("LU factor", _time_factor, (matrix,)),
-        ("LU solve", _time_solve, (matrix,)),
+        ("LU factor (drive rows condensed)", _time_factor, (matrix, links)),
+        ("LU solve", _time_solve, (matrix, links)),
         ("commit (contact latches)", _time_commit, (system, x, v, acc)),
     ]:
         func(*args, 10)

@@ -69,7 +69,7 @@ def reference_solve(lu, pivots, order, rhs):
 def factor_and_solve(matrix, rhs, cache=None, profiled=True):
     """lu_factor + lu_solve as the integrator calls them; cache: a make_newton_cache tuple to reuse."""
     n = matrix.shape[0]
-    lu, pivots, order, profile, work, _ = make_newton_cache(n) if cache is None else cache
+    lu, pivots, order, profile, work, _, _ = make_newton_cache(n) if cache is None else cache
     out = np.full(n, np.nan)
     if profiled:
         ok = lu_factor(matrix, lu, pivots, order, profile)

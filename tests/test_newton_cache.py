@@ -200,7 +200,7 @@ def test_step_on_a_kept_factor_converges_to_the_fresh_solution(arm_state, kept):
         acc_other = initial_acceleration(system, 0.0, x_other, v_other)
         _step(system, coeffs, h, x_other, v_other, acc_other, acc_other.copy(), cache)
     else:
-        lu, pivots, order, profile, work, info = cache
+        lu, pivots, order, profile, work, info, _ = cache
         n = x.shape[0]
         lu[:] = 5.0 * np.eye(n)
         pivots[:] = order[:] = np.arange(n)

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 from numba import njit, prange, typed
 
-from ..dynamics.arm_system import (VOLTAGE_INPUT, make_arm_system, normal_forces_into, spring_torque,
+from ..dynamics.arm_system import (VOLTAGE_INPUT, drive_links, make_arm_system, normal_forces_into, spring_torque,
                                    tool_position)
 from ..integrators.genalpha import make_newton_cache, advance, initial_acceleration
 from ..sim.initial import seated_state
@@ -270,7 +270,7 @@ def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains |
     n = x.shape[0]
     state = LoopState(
         x=x.copy(), v=v.copy(), acc=np.zeros(n), a_var=np.zeros(n), controller=initial_controller_state(),
-        newton_cache=make_newton_cache(n), stats=np.zeros(4, dtype=np.int64),
+        newton_cache=make_newton_cache(n, drive_links(system)), stats=np.zeros(4, dtype=np.int64),
         counters=np.zeros(5, dtype=np.int64), reals=np.array([control_period, unit, step.newton_tol,
                                                                 DIVERGENCE_LIMIT_RAD, -1.0]),
         ints=np.array([units_per_tick, ticks_per_output, step.max_level, step.max_newton], dtype=np.int64),

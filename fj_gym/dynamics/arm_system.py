@@ -110,6 +110,14 @@ def n_link_coordinates(system) -> int:
     return int(system.chain[0].shape[0])
 
 
+def drive_links(system) -> np.ndarray:
+    """The link coordinate r_j of each joint, for make_newton_cache(n, drive_links): the iteration
+    matrix (`_arm_matrix`) writes a motor row n_l + j only at (m, r_j), (m, m), (m, e), a current
+    row n_l + 6 + j only at (e, m), (e, e), and nothing else in their columns but (r_j, m), which is
+    the pattern linalg.drive_factor condenses (tests/test_drive_factor.py checks it)."""
+    return np.asarray(system.rev_index, dtype=np.int64).copy()
+
+
 @njit(cache=True)
 def impact_force(system, t):
     """Half-sine tool force [N] in base coordinates at time t [s] (a view of a system buffer)."""

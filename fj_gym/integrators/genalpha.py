@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from .interface import borrowed, system_commit, system_iteration_matrix, system_residual
-from .linalg import lu_factor, lu_solve, make_profile
+from .linalg import N_DRIVE_FACTORS, drive_factor, drive_solve, lu_factor, lu_solve, make_profile
 
 Coefficients = namedtuple("Coefficients", ["alpha_m", "alpha_f", "beta", "gamma", "name"])
 
@@ -92,19 +92,54 @@ STALE_CONTRACTION = 0.1
 
 
 @njit(cache=True)
-def make_newton_cache(n):
+def make_newton_cache(n, drive_links=None):
     """Newton storage kept by the caller across steps:
-    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (3,)).
+    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (3,), drive).
 
     info[0:2] is the (β′, γ′) the factor was made for, so that a later step of
     the same size starts from it instead of refactorising; `advance` keeps the
     previous accepted ẍ in work[2] and that step's size in info[2] for the
     predictor. NaN: none yet.
+
+    drive_links (int64 (p,), optional): the link coordinate of each joint of a
+    system whose matrix has the drive pattern of `linalg.drive_factor` (its last
+    2p rows are motor and current rows); its factor then eliminates them in
+    closed form, bit-identically. drive = (links, factors (p, 6), kind (1,)),
+    kind[0] = 1 while the factor held is a drive_factor one.
     """
     info = np.empty(3)
     info[:] = np.nan
+    if drive_links is None:
+        links = np.zeros(0, dtype=np.int64)
+    else:
+        links = np.empty(len(drive_links), dtype=np.int64)
+        for j in range(len(drive_links)):
+            links[j] = drive_links[j]
+    drive = (links, np.zeros((links.shape[0], N_DRIVE_FACTORS)), np.zeros(1, dtype=np.int64))
     return (np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
-            np.zeros((3, n)), info)
+            np.zeros((3, n)), info, drive)
+
+
+@njit(cache=True)
+def factor_newton(matrix, lu, pivots, order, profile, drive):
+    """Factor the iteration matrix into a make_newton_cache's storage (drive form when declared
+    and applicable, else lu_factor). Returns False if it is singular."""
+    links, factors, kind = drive
+    if links.shape[0] > 0 and drive_factor(matrix, links, lu, pivots, order, profile, factors):
+        kind[0] = 1
+        return True
+    kind[0] = 0
+    return lu_factor(matrix, lu, pivots, order, profile)
+
+
+@njit(cache=True)
+def solve_newton(lu, pivots, order, profile, drive, rhs, out, work):
+    """out ← matrix⁻¹·rhs with the factor factor_newton left in the same storage."""
+    links, factors, kind = drive
+    if kind[0] == 1:
+        drive_solve(links, lu, pivots, order, factors, rhs, out, work)
+    else:
+        lu_solve(lu, pivots, order, rhs, out, profile, work)
 
 
 # Inlined into `advance`: a compiled call passing the system costs ~0.2 µs (each of its arrays
@@ -140,9 +175,9 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     beta_prime = h * h * beta * scale
     gamma_prime = h * gamma * scale
     if cache is None:
-        lu, pivots, order, profile, work, info = make_newton_cache(n)
+        lu, pivots, order, profile, work, info, drive = make_newton_cache(n)
     else:
-        lu, pivots, order, profile, work, info = borrowed(cache)
+        lu, pivots, order, profile, work, info, drive = borrowed(cache)
     delta = work[0]
     stale = info[0] == beta_prime and info[1] == gamma_prime
     factored_at = 0
@@ -167,13 +202,13 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         while True:
             if refresh:
                 matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
-                if not lu_factor(matrix, lu, pivots, order, profile):
+                if not factor_newton(matrix, lu, pivots, order, profile, drive):
                     info[:] = np.nan
                     return False, iteration + 1
                 info[0], info[1] = beta_prime, gamma_prime
                 factored_at = iteration
                 stale = False
-            lu_solve(lu, pivots, order, residual, delta, profile, work[1])
+            solve_newton(lu, pivots, order, profile, drive, residual, delta, work[1])
             worst = 0.0
             finite = True
             for i in range(n):
@@ -289,7 +324,7 @@ def initial_acceleration(system, t, x, v):
     zero = np.zeros(n)
     residual = system_residual(system, t, x, v, zero)
     matrix = system_iteration_matrix(system, t, x, v, zero, 0.0, 0.0)
-    lu, pivots, order, profile, work, info = make_newton_cache(n)
+    lu, pivots, order, profile, work, info, drive = make_newton_cache(n)
     acc = np.empty(n)
     if not lu_factor(matrix, lu, pivots, order, profile):
         acc[:] = np.nan

@@ -75,7 +75,7 @@ def run_open_loop(system, coeffs, x, v, inputs, units_per_tick, unit, ticks_per_
     acc = initial_acceleration(system, 0.0, x, v)
     a_var = acc.copy()
     stats = np.zeros(4, dtype=np.int64)
-    cache = make_newton_cache(n)
+    cache = make_newton_cache(n, system.rev_index)  # its drive rows are condensed (drive_links)
     _record(system, x, v, n_link, 0, 0.0, times, xs, vs, taus, contacts, tools)
     row = 1
     level = 0

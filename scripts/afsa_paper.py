@@ -19,31 +19,48 @@ from optimizers.registry import make
 from optimizers.run import minimize_problem
 
 
+def paper_gains_episode(scenario: str, seed: int) -> tuple[float, float]:
+    """(J, wall [s]) of one evaluation of (10, 23, 25): the host's speed just then, on one core."""
+    problem = fj_gym.TuningProblem({"scenario": scenario}, budget=1, seed=seed)
+    started = time.perf_counter()
+    cost = float(problem.evaluate(np.array([[10.0, 23.0, 25.0]]))[0][0])
+    wall = time.perf_counter() - started
+    problem.close()
+    return cost, wall
+
+
 def run(scenario: str, budget: int, seed: int, **settings) -> dict:
+    paper_gains_episode(scenario, seed)  # compiles and warms what the timings below use
+    _, probe_before = paper_gains_episode(scenario, seed)
     problem = fj_gym.TuningProblem({"scenario": scenario}, budget=budget, seed=seed)
     tuner = make("afsa", bounds=problem.bounds, seed=seed, budget=budget, **settings)
     started = time.perf_counter()
+    cpu_started = time.process_time()  # all of this process's threads
     result = minimize_problem(tuner, problem)
     wall = time.perf_counter() - started
-    paper_cost = float(fj_gym.TuningProblem({"scenario": scenario}, budget=1, seed=seed)
-                       .evaluate(np.array([[10.0, 23.0, 25.0]]))[0][0])
+    cpu = time.process_time() - cpu_started
     problem.close()
+    paper_cost, probe_after = paper_gains_episode(scenario, seed)
     return {"scenario": scenario, "budget": budget, "seed": seed, "best_cost": result.best_cost,
             "best_gains": result.best_x, "evaluations": result.evaluations, "stop": result.stop,
-            "wall_s": wall, "evals_per_s": result.evaluations / wall, "paper_gains_cost": paper_cost,
-            "history": result.history, "failed": result.failed_evaluations}
+            "wall_s": wall, "cpu_s": cpu, "evals_per_s": result.evaluations / wall, "paper_gains_cost": paper_cost,
+            "probe_s": (probe_before, probe_after), "history": result.history, "failed": result.failed_evaluations}
 
 
 def markdown(rows: list[dict]) -> str:
     lines = ["# AFSA (paper settings) through TuningProblem and the vector env", "",
              "| scenario | seed | budget | evaluations | best J | best [Kp, Ki, Kd] | J of (10, 23, 25) "
-             "| J of no PID | wall [s] | evals/s | stop |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| J of no PID | wall [s] | evals/s | CPU [s] | one (10, 23, 25) episode before / after [s] | stop |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         gains = ", ".join(f"{g:.2f}" for g in r["best_gains"])
         lines.append(f"| {r['scenario']} | {r['seed']} | {r['budget']} | {r['evaluations']} | {r['best_cost']:.3f} "
                      f"| [{gains}] | {r['paper_gains_cost']:.3f} | 7.000 | {r['wall_s']:.0f} "
-                     f"| {r['evals_per_s']:.2f} | {r['stop']} |")
-    lines += ["", "J = 7 is the untuned (no-PID) cost by construction (SPEC §4); lower is better.", ""]
+                     f"| {r['evals_per_s']:.2f} | {r['cpu_s']:.0f} | {r['probe_s'][0]:.3f} / {r['probe_s'][1]:.3f} "
+                     f"| {r['stop']} |")
+    lines += ["", "J = 7 is the untuned (no-PID) cost by construction (SPEC §4); lower is better.",
+              "CPU: the process's CPU time during the run, both cores; the same work has taken 1,380–1,690 s here, "
+              "so the single-episode times before and after show how fast the host ran at the time.", ""]
     for r in rows:
         marks = [h for h in r["history"] if h[0] in (1, 50, 100, 250, 500, 1000, 2000, 5000) or h is r["history"][-1]]
         lines.append(f"Best so far, {r['scenario']} seed {r['seed']}: "

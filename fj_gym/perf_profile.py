@@ -74,6 +74,7 @@ def profile_components(system, x, v, repeats: int = 20000) -> dict:
         ("residual (RNEA + forces)", _time_residual, (system, x, v, acc)),
         ("iteration matrix (tangents; CRBA reused while q moves < 1 mrad)", _time_matrix, (system, x, v, acc)),
         ("LU factor (drive rows condensed)", _time_factor, (matrix, links)),
+        ("LU factor, general (lu_factor, same matrix)", _time_factor, (matrix, links[:0])),
         ("LU solve", _time_solve, (matrix, links)),
         ("commit (contact latches)", _time_commit, (system, x, v, acc)),
     ]:

@@ -214,8 +214,8 @@ def drive_factor(matrix, links, lu, pivots, order, scratch, factors):
     drive rows as the closed form assumes: every drive entry of the pattern nonzero, every link
     row with at least 4 nonzeros, no pivot swap among the drive rows, and all entries read
     finite; lu_factor then gives the same factor. lu[:n_l, :n_l], pivots[:n_l] and order[:n_l]
-    receive the link block's factor, pivots and row order; scratch is int64 (n, 2); factors
-    (p, N_DRIVE_FACTORS) the drive rows' elimination.
+    receive the link block's factor, pivots and row order; scratch: int64 (n, ≥ 2) (the Newton
+    cache's profile); factors (p, N_DRIVE_FACTORS): the drive rows' elimination.
     """
     n = matrix.shape[0]
     p = links.shape[0]

@@ -59,8 +59,9 @@ def markdown(rows: list[dict]) -> str:
                      f"| {r['evals_per_s']:.2f} | {r['cpu_s']:.0f} | {r['probe_s'][0]:.3f} / {r['probe_s'][1]:.3f} "
                      f"| {r['stop']} |")
     lines += ["", "J = 7 is the untuned (no-PID) cost by construction (SPEC §4); lower is better.",
-              "CPU: the process's CPU time during the run, both cores; the same work has taken 1,380–1,690 s here, "
-              "so the single-episode times before and after show how fast the host ran at the time.", ""]
+              "CPU: the process's CPU time during the run, both cores. The same work has taken very different CPU "
+              "times on a shared host, so the single-episode times before and after show how fast the host ran at "
+              "the time.", ""]
     for r in rows:
         marks = [h for h in r["history"] if h[0] in (1, 50, 100, 250, 500, 1000, 2000, 5000) or h is r["history"][-1]]
         lines.append(f"Best so far, {r['scenario']} seed {r['seed']}: "

@@ -41,15 +41,34 @@ def make_profile(n):
 
 
 @njit(cache=True, inline="always")
+def _order_by_count(counts, n_rows, order, buckets):
+    """order[:n_rows] ← rows 0 … n_rows − 1 by increasing counts[i] ≥ 1, ties by index.
+
+    A stable counting sort (the order of a stable argsort of the counts);
+    buckets: int scratch with room for the largest count.
+    """
+    buckets[:] = 0
+    for i in range(n_rows):
+        buckets[counts[i] - 1] += 1
+    start = 0
+    for c in range(buckets.shape[0]):
+        size = buckets[c]
+        buckets[c] = start
+        start += size
+    for i in range(n_rows):
+        c = counts[i] - 1
+        order[buckets[c]] = i
+        buckets[c] += 1
+
+
+@njit(cache=True, inline="always")
 def _sparsest_first(matrix, order, counts, buckets):
     """order ← the rows by increasing number of nonzeros, ties by index.
 
-    A stable counting sort (the order of a stable argsort of the counts).
     counts (strided view allowed) and buckets are n-int scratch. Returns
     False if a row is all zero (the matrix is singular).
     """
     n = matrix.shape[0]
-    buckets[:] = 0
     for i in range(n):
         c = 0
         for j in range(n):
@@ -57,17 +76,28 @@ def _sparsest_first(matrix, order, counts, buckets):
         if c == 0:
             return False
         counts[i] = c
-        buckets[c - 1] += 1
-    start = 0
-    for c in range(n):
-        size = buckets[c]
-        buckets[c] = start
-        start += size
-    for i in range(n):
-        c = counts[i] - 1
-        order[buckets[c]] = i
-        buckets[c] += 1
+    _order_by_count(counts, n, order, buckets)
     return True
+
+
+@njit(cache=True, inline="always")
+def _permuted_copy(matrix, order, n, lu):
+    """lu[:n, :n] ← matrix[order[:n]][:, order[:n]]."""
+    for i in range(n):
+        oi = order[i]
+        for j in range(n):
+            lu[i, uint64(j)] = matrix[oi, uint64(order[j])]
+
+
+@njit(cache=True, inline="always")
+def _swap_rows(lu, a, b, n):
+    """Exchange lu[a, :n] and lu[b, :n]."""
+    ua, ub = uint64(a), uint64(b)
+    for j in range(n):
+        u = uint64(j)
+        tmp = lu[ua, u]
+        lu[ua, u] = lu[ub, u]
+        lu[ub, u] = tmp
 
 
 @njit(cache=True)
@@ -88,10 +118,8 @@ def lu_factor(matrix, lu, pivots, order, profile=None):
     # pivots is the sort's scratch until step k writes pivots[k].
     if not _sparsest_first(matrix, order, rows[:, 3], pivots):
         return False
+    _permuted_copy(matrix, order, n, lu)
     for i in range(n):
-        oi = order[i]
-        for j in range(n):
-            lu[i, uint64(j)] = matrix[oi, uint64(order[j])]
         rows[i, 0] = i  # first column of L in row i (i: none)
     for k in range(n):
         uk = uint64(k)
@@ -111,11 +139,7 @@ def lu_factor(matrix, lu, pivots, order, profile=None):
         if best_abs == 0.0 or not np.isfinite(best_abs):
             return False
         if best != k:
-            for j in range(n):
-                u = uint64(j)
-                tmp = lu[uk, u]
-                lu[uk, u] = lu[best, u]
-                lu[best, u] = tmp
+            _swap_rows(lu, k, best, n)
             first = rows[k, 0]
             rows[k, 0] = rows[best, 0]
             rows[best, 0] = first
@@ -243,8 +267,6 @@ def drive_factor(matrix, links, lu, pivots, order, scratch, factors):
     # Link rows in lu_factor's order: by nonzero count (their one drive entry included), ties by index.
     counts = scratch[:, 0]
     position = scratch[:, 1]
-    buckets = pivots  # scratch until the elimination writes the pivots
-    buckets[:] = 0
     not_finite = 0  # an integer count, not a float sum: it vectorises (a sum is one long dependency chain)
     for i in range(n_link):
         c = 0
@@ -258,23 +280,12 @@ def drive_factor(matrix, links, lu, pivots, order, scratch, factors):
     for i in range(n_link):
         if counts[i] < 4:
             return False  # lu_factor would order it among the drive rows
-        buckets[counts[i] - 1] += 1
     if not_finite > 0 or not np.isfinite(total):
         return False
-    start = 0
-    for c in range(n):
-        size = buckets[c]
-        buckets[c] = start
-        start += size
-    for i in range(n_link):
-        c = counts[i] - 1
-        order[buckets[c]] = i
-        position[i] = buckets[c]
-        buckets[c] += 1
-    for i in range(n_link):
-        oi = order[i]
-        for j in range(n_link):
-            lu[i, uint64(j)] = matrix[oi, uint64(order[j])]
+    _order_by_count(counts, n_link, order, pivots)  # pivots: scratch until the elimination writes them
+    for a in range(n_link):
+        position[order[a]] = a
+    _permuted_copy(matrix, order, n_link, lu)
     for j in range(p):
         a = position[links[j]]
         lu[a, a] -= factors[j, 5] * factors[j, 3]
@@ -297,11 +308,7 @@ def _dense_lu(lu, pivots, n):
         if best_abs == 0.0 or not np.isfinite(best_abs):
             return False
         if best != k:
-            for j in range(n):
-                u = uint64(j)
-                tmp = lu[uk, u]
-                lu[uk, u] = lu[best, u]
-                lu[best, u] = tmp
+            _swap_rows(lu, k, best, n)
         inv = 1.0 / lu[uk, uk]
         for i in range(k + 1, n):
             ui = uint64(i)

@@ -17,6 +17,7 @@ from fj_gym.dynamics.arm_system import make_arm_system
 from fj_gym.dynamics.contact import clearance_force, clearance_terms
 from fj_gym.integrators import (advance, coefficient_array, generalized_alpha, genalpha_step, initial_acceleration,
                                 make_newton_cache)
+from fj_gym.integrators.genalpha import ETA_REUSES, MAX_ETA
 from fj_gym.integrators.interface import borrowed, system_iteration_matrix, system_residual
 from fj_gym.integrators.linalg import lu_factor, lu_solve, make_profile
 from fj_gym.model import paper_arm
@@ -210,13 +211,55 @@ def test_step_on_a_kept_factor_converges_to_the_fresh_solution(arm_state, kept):
         info[0], info[1] = beta_prime, gamma_prime
     assert (cache[5][0], cache[5][1]) == (beta_prime, gamma_prime)  # the next step will start stale
     kept_out, iterations = _step(system, coeffs, h, x, v, acc, a_var, cache)
-    assert iterations >= 2
+    if kept == "wrong matrix":
+        assert iterations >= 2  # no contraction measured on this factor: a second correction checks it
     # same solution to within the Newton tolerance on the velocities (γ′|Δẍ| ≤ tol per correction)
     assert np.abs(kept_out[1] - fresh[1]).max() < 10 * NEWTON_TOL
     for out in (fresh, kept_out):
         residual = _residual(system, h, out[0], out[1], out[2])
         scale = np.abs(_residual(system, h, out[0], out[1], np.zeros_like(x))).max()
         assert np.abs(residual).max() < 1e-6 * scale
+
+
+def _kept_factor_step(arm_state, eta, reuses):
+    """A step on the factor the previous step made at the same state; eta=None keeps the η that
+    step measured, else η is overwritten; reuses: the steps that have already stopped on it."""
+    _, system, x, v = arm_state
+    coeffs = coefficient_array(generalized_alpha(0.8))
+    h = 1e-4
+    acc = initial_acceleration(system, 0.0, x, v)
+    a_var = acc.copy()
+    cache = make_newton_cache(x.shape[0])
+    fresh, _ = _step(system, coeffs, h, x, v, acc, a_var, cache)  # factors at this state
+    info = cache[5]
+    info[2] = np.nan  # same predictor as the fresh step (no extrapolation)
+    assert 0.0 < info[3] < 1e-6  # the fresh step took two corrections and measured η
+    if eta is not None:
+        info[3] = eta
+    info[4] = reuses
+    kept, iterations = _step(system, coeffs, h, x, v, acc, a_var, cache)
+    return fresh, kept, iterations, info
+
+
+def test_one_correction_stop_on_a_kept_factor_follows_the_measured_contraction(arm_state):
+    """Hairer–Wanner stopping: a kept factor with a small measured η stops after one correction,
+    and the step still lands on the fresh step's solution to within the tolerance."""
+    fresh, kept, iterations, info = _kept_factor_step(arm_state, None, 0.0)
+    assert iterations == 1 and info[4] == 1.0
+    assert np.abs(kept[1] - fresh[1]).max() < 10 * NEWTON_TOL
+
+
+@pytest.mark.parametrize("eta, reuses, why", [
+    (np.nan, 0.0, "no contraction measured"),
+    (0.5, 0.0, "contraction above STALE_CONTRACTION"),
+    (1e-6, 0.0, "estimated error η^0.8·|δ₀| above the tolerance"),
+    (None, float(ETA_REUSES), "estimate used ETA_REUSES times already"),
+])
+def test_kept_factor_takes_a_second_correction_without_a_usable_estimate(arm_state, eta, reuses, why):
+    fresh, kept, iterations, info = _kept_factor_step(arm_state, eta, reuses)
+    assert iterations >= 2, why
+    assert info[4] == 0.0 and 0.0 < info[3] <= MAX_ETA  # the second correction measured η afresh
+    assert np.abs(kept[1] - fresh[1]).max() < 10 * NEWTON_TOL
 
 
 def test_advance_records_the_predictor_history(arm_state):

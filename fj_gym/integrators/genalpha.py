@@ -89,17 +89,28 @@ def coefficient_array(coeffs: Coefficients) -> np.ndarray:
 # A factor kept from an earlier step (same β′, γ′) is refreshed as soon as a
 # Newton correction fails to shrink by this factor against the previous one.
 STALE_CONTRACTION = 0.1
+# One-correction stopping on a kept factor (see genalpha_step): Hairer & Wanner's floor of the
+# estimate, the largest η it accepts (θ = STALE_CONTRACTION) and how many steps may stop on one
+# measured η before a second correction measures it again. Without that bound a factor kept
+# through a long smooth swing is never checked: the free-swing energy drift of
+# tests/test_energy_arm.py grows from 1e-7 to 6e-3 of the kinetic energy.
+UNIT_ROUNDOFF = 2.220446049250313e-16
+MAX_ETA = STALE_CONTRACTION / (1.0 - STALE_CONTRACTION)
+ETA_REUSES = 8
 
 
 @njit(cache=True)
 def make_newton_cache(n, drive_links=None):
     """Newton storage kept by the caller across steps:
-    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (3,), drive).
+    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (5,), drive).
 
     info[0:2] is the (β′, γ′) the factor was made for, so that a later step of
     the same size starts from it instead of refactorising; `advance` keeps the
     previous accepted ẍ in work[2] and that step's size in info[2] for the
-    predictor. NaN: none yet.
+    predictor; info[3] is η = θ/(1 − θ) for the contraction θ last measured
+    on the factor held (the ratio of its first two successive undamped
+    corrections in a step) and info[4] the steps that have stopped on it since
+    (see genalpha_step). NaN: none yet.
 
     drive_links (int64 (p,), optional): the link coordinate of each joint of a
     system whose matrix has the drive pattern of `linalg.drive_factor` (its last
@@ -107,7 +118,7 @@ def make_newton_cache(n, drive_links=None):
     closed form, bit-identically. drive = (links, factors (p, 6), kind (1,)),
     kind[0] = 1 while the factor held is a drive_factor one.
     """
-    info = np.empty(3)
+    info = np.empty(5)
     info[:] = np.nan
     if drive_links is None:
         links = np.zeros(0, dtype=np.int64)
@@ -158,7 +169,18 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     starts from it, and refactorises at the current iterate (re-solving the
     same residual) as soon as a correction shrinks by less than
     STALE_CONTRACTION, so a kept factor never slows convergence below that
-    rate; a step on a kept factor takes at least two corrections.
+    rate.
+
+    Stopping: after a correction δ_k the remaining error is about
+    η·|δ_k|, η = θ/(1 − θ) for a contraction θ, so |δ_k| ≤ newton_tol bounds
+    it for k ≥ 1 (θ ≤ STALE_CONTRACTION there), and at k = 0 on a fresh
+    factor (full Newton from the predictor). The first correction on a kept
+    factor has no contraction of its own yet: it uses the η last measured on
+    that factor, as max(η, u)^0.8 (Hairer & Wanner, Solving ODEs II, IV.8,
+    eq. 8.11; u the unit roundoff), and stops when that times |δ_0| is
+    ≤ newton_tol. At most ETA_REUSES steps stop so on one measurement; a step
+    without a measured θ, past that count, or with θ above STALE_CONTRACTION
+    takes a second correction, which measures θ afresh.
 
     Predictor: ẍ_n, or, when the cache holds the previous accepted step
     (`advance` records it), the linear extrapolation
@@ -206,6 +228,7 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
                     info[:] = np.nan
                     return False, iteration + 1
                 info[0], info[1] = beta_prime, gamma_prime
+                info[3] = np.nan
                 factored_at = iteration
                 stale = False
             solve_newton(lu, pivots, order, profile, drive, residual, delta, work[1])
@@ -223,6 +246,12 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
             break
         if not finite or not np.isfinite(worst):
             return False, iteration + 1
+        if iteration == factored_at + 1 and damping == 1.0 and previous > 0.0:
+            contraction = worst / previous  # this factor's θ (both corrections undamped)
+            info[3] = np.inf
+            info[4] = 0.0
+            if contraction < 1.0:
+                info[3] = contraction / (1.0 - contraction)
         # Stick–slip friction falls from μ_s to μ_d (negative slope), where
         # plain Newton can settle into a 2-cycle; halve the step when the
         # correction stops shrinking (natural monotonicity, Deuflhard), and
@@ -236,7 +265,16 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         previous = worst
         for i in range(n):
             acc_new[i] -= damping * delta[i]
-        if worst <= newton_tol and not (stale and iteration == 0):
+        converged = worst <= newton_tol
+        if stale and iteration == 0:
+            eta = info[3]  # NaN (no estimate) stays NaN and does not converge
+            if eta < UNIT_ROUNDOFF:
+                eta = UNIT_ROUNDOFF
+            eta = eta ** 0.8
+            converged = eta <= MAX_ETA and eta * worst <= newton_tol and info[4] < ETA_REUSES
+            if converged:
+                info[4] += 1
+        if converged:
             for i in range(n):
                 a_new[i] = ((1.0 - alpha_f) * acc_new[i] + alpha_f * acc[i] - alpha_m * a_var[i]) / (1.0 - alpha_m)
                 x_new[i] = x[i] + h * v[i] + h * h * ((0.5 - beta) * a_var[i] + beta * a_new[i])

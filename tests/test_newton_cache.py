@@ -251,7 +251,7 @@ def test_one_correction_stop_on_a_kept_factor_follows_the_measured_contraction(a
 
 @pytest.mark.parametrize("eta, reuses, why", [
     (np.nan, 0.0, "no contraction measured"),
-    (0.5, 0.0, "contraction above STALE_CONTRACTION"),
+    (0.5, 0.0, "estimate above MAX_ETA (θ above STALE_CONTRACTION)"),
     (1e-6, 0.0, "estimated error η^0.8·|δ₀| above the tolerance"),
     (None, float(ETA_REUSES), "estimate used ETA_REUSES times already"),
 ])

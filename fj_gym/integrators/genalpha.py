@@ -179,8 +179,9 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     that factor, as max(η, u)^0.8 (Hairer & Wanner, Solving ODEs II, IV.8,
     eq. 8.11; u the unit roundoff), and stops when that times |δ_0| is
     ≤ newton_tol. At most ETA_REUSES steps stop so on one measurement; a step
-    without a measured θ, past that count, or with θ above STALE_CONTRACTION
-    takes a second correction, which measures θ afresh.
+    without a measured θ, past that count, or whose max(η, u)^0.8 exceeds
+    MAX_ETA (the η of θ = STALE_CONTRACTION) takes a second correction, which
+    measures θ afresh.
 
     Predictor: ẍ_n, or, when the cache holds the previous accepted step
     (`advance` records it), the linear extrapolation

@@ -180,16 +180,18 @@ def _scales(coeffs, h):
     return h * h * beta * scale, h * gamma * scale
 
 
+def _first_step_inputs(arm_state):
+    """(system, coeffs, h, x, v, ẍ, a): a generalized-α (ρ∞ = 0.8) step of 1e-4 s from the seated fixture state."""
+    _, system, x, v = arm_state
+    acc = initial_acceleration(system, 0.0, x, v)
+    return system, coefficient_array(generalized_alpha(0.8)), 1e-4, x, v, acc, acc.copy()
+
+
 @pytest.mark.parametrize("kept", ["other state", "wrong matrix"])
 def test_step_on_a_kept_factor_converges_to_the_fresh_solution(arm_state, kept):
     """A kept factor only changes Newton's path: the step lands on the fresh step's
     solution (residual ≈ 0) whether the factor is from another state or plainly wrong."""
-    _, system, x, v = arm_state
-    coeffs = coefficient_array(generalized_alpha(0.8))
-    h = 1e-4
-    acc = np.zeros_like(x)
-    acc[:] = initial_acceleration(system, 0.0, x, v)
-    a_var = acc.copy()
+    system, coeffs, h, x, v, acc, a_var = _first_step_inputs(arm_state)
     fresh, _ = _step(system, coeffs, h, x, v, acc, a_var, None)
     cache = make_newton_cache(x.shape[0])
     beta_prime, gamma_prime = _scales(coeffs, h)
@@ -224,11 +226,7 @@ def test_step_on_a_kept_factor_converges_to_the_fresh_solution(arm_state, kept):
 def _kept_factor_step(arm_state, eta, reuses):
     """A step on the factor the previous step made at the same state; eta=None keeps the η that
     step measured, else η is overwritten; reuses: the steps that have already stopped on it."""
-    _, system, x, v = arm_state
-    coeffs = coefficient_array(generalized_alpha(0.8))
-    h = 1e-4
-    acc = initial_acceleration(system, 0.0, x, v)
-    a_var = acc.copy()
+    system, coeffs, h, x, v, acc, a_var = _first_step_inputs(arm_state)
     cache = make_newton_cache(x.shape[0])
     fresh, _ = _step(system, coeffs, h, x, v, acc, a_var, cache)  # factors at this state
     info = cache[5]

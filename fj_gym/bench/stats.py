@@ -131,6 +131,12 @@ class TunerSummary:
     tracking_rms_mrad: list
 
 
+def per_joint(values, factor: float = 1.0) -> list:
+    """A row's per-joint figures times ``factor``; a missing value (JSON null: the episode at the
+    median run's gains diverged, so it has no ripple or settling) becomes NaN."""
+    return [math.nan if v is None else factor * float(v) for v in values or []]
+
+
 def summarize_group(scenario: str, budget: int, tuner_rows: dict, reference_rows: dict) -> list:
     """Summaries of every tuner and reference point of one (scenario, budget) table.
 
@@ -176,9 +182,9 @@ def summarize_group(scenario: str, budget: int, tuner_rows: dict, reference_rows
                                    if is_tuner else math.nan),
                 median_evaluations=quartiles([r["evaluations"] for r in good])[0] if is_tuner else math.nan,
                 validation_evaluations=quartiles([r.get("validation_evaluations") for r in good])[0],
-                ripple_Nmm=[1e3 * v for v in median_row.get("ripple_Nm") or []],
-                settling_s=list(median_row.get("settling_s") or []),
-                tracking_rms_mrad=[1e3 * v for v in median_row.get("tracking_rms_rad") or []],
+                ripple_Nmm=per_joint(median_row.get("ripple_Nm"), 1e3),
+                settling_s=per_joint(median_row.get("settling_s")),
+                tracking_rms_mrad=per_joint(median_row.get("tracking_rms_rad"), 1e3),
             ))
     # Holm over the tuners tested against afsa in this table; the raw p was stored above.
     tested = [s for s in summaries if s.kind == "tuner" and math.isfinite(s.p_holm)]

@@ -9,7 +9,9 @@ from pathlib import Path
 
 __version__ = "0.1.0"
 
-_IMPORTS_NUMBA = re.compile(rb"^\s*(from numba|import numba)", re.MULTILINE)
+#: a module-level numba import marks a module with compiled code (a function-local one, e.g. to
+#: set the thread count, does not)
+_IMPORTS_NUMBA = re.compile(rb"^(from numba|import numba)", re.MULTILINE)
 
 
 def _numba_cache_dir() -> None:

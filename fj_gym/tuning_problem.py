@@ -3,7 +3,7 @@
 A gain vector's **training cost** is its mean J over the K draws of the fixed
 training scenario set (`fj_gym.control.scenario_sets`, K = 8 by default); its
 **validated cost**, the figure every comparison reports, is its mean J over the
-disjoint held-out validation set (64 draws), with the standard error, from
+disjoint held-out validation set (128 draws), with the standard error, from
 `validate(X)`. Both sets are the same for every tuner, seed and process.
 `scenario_set=None` keeps the single-scenario objective (K = 1, the paper's
 procedure): each candidate's env is reset with `seed`.
@@ -75,7 +75,7 @@ class TuningProblem(FunctionProblem):
         "train" (default): the cost is the mean J over the training set. None: one episode of
         the env's own scenario per candidate (K = 1).
     train_size, validation_size : int, optional
-        Draws in the training set (default 8) and the validation set (default 64).
+        Draws in the training set (default 8) and the validation set (default 128).
 
     `evaluate(X)` takes (n, d) gains and returns (costs (n,), infos): per candidate the mean over
     its draws of every metric in AVERAGED_METRICS, plus `draw_costs` (K,), `cost`, `diverged` (any draw),

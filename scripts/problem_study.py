@@ -5,7 +5,7 @@
 Writes results/problem_study.md, results/problem_study_sweeps.png and
 results/problem_study_samples.png. Everything is scored through
 `fj_gym.TuningProblem` on `paper`: the training cost is the mean J over the 8
-training draws, the validated cost the mean J over the 64 held-out draws with
+training draws, the validated cost the mean J over the 128 held-out draws with
 its standard error (J = 1 is untuned). Steps:
 
 1. 200 uniform samples of the paper's box on the training set: fraction
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default="results/problem_study.md")
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--train-size", type=int, default=None, help="training draws (default 8)")
-    parser.add_argument("--validation-size", type=int, default=None, help="held-out draws (default 64)")
+    parser.add_argument("--validation-size", type=int, default=None, help="held-out draws (default 128)")
     parser.add_argument("--sweep-points", type=int, default=SWEEP_POINTS)
     args = parser.parse_args(argv)
     sizes = {"train_size": args.train_size, "validation_size": args.validation_size}

@@ -20,7 +20,7 @@ Draw k of set S is made by ``numpy.random.default_rng([SET_SEEDS[S], k])``, so
 it does not depend on the set's size (a larger set extends a smaller one) nor
 on anything a tuner does. The sets are disjoint: their seeds differ (the
 tests check that no validation draw equals a training draw).
-Defaults: K = 8 training draws, 64 validation draws (sizes chosen by
+Defaults: K = 8 training draws, 128 validation draws (sizes chosen by
 `scripts/problem_study.py`: the validation mean's relative SE ≤ 1% at the best
 point, the training mean's sd under small gain perturbations ≤ 2%).
 """
@@ -35,7 +35,7 @@ from .scenario import N_JOINTS, Scenario
 #: Root seed of each named set.
 SET_SEEDS = {"train": 20261216, "validation": 20261217}
 #: Default number of draws of each named set.
-SET_SIZES = {"train": 8, "validation": 64}
+SET_SIZES = {"train": 8, "validation": 128}
 SET_NAMES = tuple(SET_SEEDS)
 
 

@@ -237,3 +237,13 @@ def test_report_tolerates_a_diverged_median_run(pool_runs, tmp_path):
     assert cmaes.median == DIVERGED_COST and cmaes.errors == 0
     assert all(v != v for v in cmaes.ripple_Nmm + cmaes.settling_s)  # NaN
     assert "| cmaes | - / " in (tmp_path / "summary.md").read_text()
+
+
+def test_built_in_plans_fit_their_time_limits():
+    """The issue's limits, from the measured per-evaluation and per-draw wall times in plans.py."""
+    assert plans.estimated_wall_s(plans.PLANS["quick"]) <= 10 * 60
+    assert plans.estimated_wall_s(plans.PLANS["paper"]) <= 3 * 3600
+    assert len(plans.PLANS["paper"].seeds) >= 15
+    assert plans.estimated_wall_s(plans.PLANS["toy"]) is None
+    quick = runner.plan_cells(plans.PLANS["quick"], tuners=["random"])
+    assert {c.validation_size for c in quick} == {32}

@@ -111,7 +111,11 @@ def command_list() -> int:
     print("plans:")
     for plan in registry.PLANS.values():
         default = " (default)" if plan.name == registry.DEFAULT_PLAN else ""
-        print(f"  {plan.name}{default}: {plan.description}")
+        estimate = registry.estimated_wall_s(plan)
+        took = ("" if estimate is None else f" [about {estimate / 60:.0f} min" if estimate < 3600
+                else f" [about {estimate / 3600:.1f} h")
+        took += " with 2 workers on 2 cores]" if took else ""
+        print(f"  {plan.name}{default}: {plan.description}{took}")
     return 0
 
 

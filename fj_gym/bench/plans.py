@@ -1,17 +1,15 @@
 """Registries of the bench: scenarios (problem factories), reference points and plans.
 
-A *scenario* is a factory ``make_problem(budget, seed) -> problem`` with the
+A *scenario* is a factory ``make_problem(budget, seed, validation_size=None) -> problem`` with the
 scoring API of `fj_gym.TuningProblem` (``bounds``, ``dim``, ``budget``,
 ``evaluations``, ``evaluate``, ``validate``, ``validation_evaluations``,
 ``close``). A *plan* names tuners, scenarios, seeds and budgets; its cells are
 their product. Tuners come from ``optimizers.registry``.
 
-Time assumption of the built-in plans: about 0.8 s of wall per charged
-evaluation of the real problem on this 2-core machine (the mean J over the
-K = 8 training draws), hence about 6.4 s per validated point (V = 64 held-out
-draws, `fj_gym.control.scenario_sets`); a cell at budget B with c validated
-checkpoints costs about 0.8 B + 6.4 c seconds. Estimates count 8 tuners (7 until `afsa-adaptive` lands);
-`ppo-tuner` (baselines.rl) makes 9, so "every tuner" plans take 9/8 of the times below.
+Plan times: `estimated_wall_s` from the measured cost of one charged
+evaluation (the mean J over K = 8 training draws) and of one held-out draw in a
+bench worker, with two workers on this 2-core machine (`fj-bench list` prints
+them).
 """
 from __future__ import annotations
 
@@ -36,10 +34,22 @@ NATIVE_COORDINATE_TUNERS = frozenset({"afsa"})
 OPTIONAL_TUNER_MODULES = ("optimizers.afsa_adaptive",)
 
 
+#: wall of one charged evaluation of an env scenario (8 training episodes) and of one held-out draw,
+#: in one of two bench workers on this 2-core machine [s]: medians of evaluate_wall_s / evaluations
+#: and validate_wall_s / validation_evaluations over the rows of results/bench/quick
+EVALUATION_WALL_S = 2.24
+VALIDATION_DRAW_WALL_S = 0.31
+#: held-out draws of an env scenario when a plan does not say (fj_gym.control.scenario_sets)
+DEFAULT_VALIDATION_SIZE = 128
+#: tuners an estimate counts when a plan runs "every registered tuner" (9 with ppo-tuner)
+ESTIMATE_TUNERS = 9
+
+
 # ---------------------------------------------------------------- scenarios
 @dataclass(frozen=True)
 class Scenario:
-    """A named problem factory: ``make_problem(budget, seed)`` returns a fresh problem."""
+    """A named problem factory: ``make_problem(budget, seed, validation_size=None)`` returns a fresh
+    problem scored on that many held-out draws (None: the scenario's default)."""
 
     name: str
     make_problem: Callable
@@ -50,7 +60,8 @@ SCENARIOS: dict[str, Scenario] = {}
 
 
 def register_scenario(name: str, make_problem: Callable, description: str) -> None:
-    """Register ``make_problem(budget, seed)`` under ``name`` (a later registration replaces it)."""
+    """Register ``make_problem(budget, seed, validation_size=None)`` under ``name`` (a later registration
+    replaces it)."""
     SCENARIOS[name] = Scenario(name, make_problem, description)
 
 
@@ -61,10 +72,11 @@ class _EnvProblemFactory:
     scenario: str
     per_joint: bool = False
 
-    def __call__(self, budget: int, seed: int):
+    def __call__(self, budget: int, seed: int, validation_size: int | None = None):
         from fj_gym import TuningProblem
 
-        return TuningProblem({"scenario": self.scenario, "per_joint": self.per_joint}, budget=budget, seed=seed)
+        return TuningProblem({"scenario": self.scenario, "per_joint": self.per_joint}, budget=budget, seed=seed,
+                             validation_size=validation_size)
 
 
 @dataclass(frozen=True)
@@ -74,10 +86,12 @@ class _ToyProblemFactory:
     per_joint: bool = False
     seconds_per_evaluation: float = 0.0
 
-    def __call__(self, budget: int, seed: int):
+    def __call__(self, budget: int, seed: int, validation_size: int | None = None):
         from .toy import ToyProblem
 
-        return ToyProblem(budget, seed, per_joint=self.per_joint, seconds_per_evaluation=self.seconds_per_evaluation)
+        sizes = {} if validation_size is None else {"n_validation": validation_size}
+        return ToyProblem(budget, seed, per_joint=self.per_joint, seconds_per_evaluation=self.seconds_per_evaluation,
+                          **sizes)
 
 
 register_scenario("paper", _EnvProblemFactory("paper"), "the paper's task, 3-D gains shared by the joints")
@@ -125,7 +139,10 @@ class Plan:
 
     ``tuners`` None means every registered tuner at run time (``afsa-adaptive``
     included once its module registers it). ``tuner_settings`` maps a tuner
-    name to constructor settings.
+    name to constructor settings. ``validation_size`` is the number of held-out
+    draws that score every cell (None: the scenario's default, 128 for the env
+    scenarios); a smaller set is a prefix of the full one, so its scores are the
+    same estimator with a larger SE.
     """
 
     name: str
@@ -136,6 +153,7 @@ class Plan:
     tuners: tuple | None = None
     tuner_settings: dict = field(default_factory=dict)
     references: tuple = tuple(REFERENCES)
+    validation_size: int | None = None
 
     def tuner_names(self) -> list:
         return list(self.tuners) if self.tuners is not None else available_tuners()
@@ -153,29 +171,27 @@ def register_plan(plan: Plan) -> Plan:
 
 register_plan(Plan(
     "quick",
-    "Every tuner on `paper`, 3 seeds, budget 15 (one validated point, the final incumbent): "
-    "8 x 3 x (15 x 0.8 + 6.4) s = 7.4 min on this 2-core machine, plus ~1 min of start-up and references. "
-    "A smoke plan: AFSA's first school alone is 50 fish.",
-    scenarios=("paper",), seeds=tuple(range(3)), budgets=(15,)))
+    "Every tuner on `paper`, 3 seeds, budget 10, scored on the first 32 held-out draws (relative SE ~1.7%, "
+    "twice the full set's): a smoke plan that shows the harness end to end; at this budget the population "
+    "tuners are still in their first sample.",
+    scenarios=("paper",), seeds=tuple(range(3)), budgets=(10,), validation_size=32))
 register_plan(Plan(
     "paper",
-    "Every tuner on `paper`, 15 seeds, budget 80 (checkpoints 25, 50, 80): 8 x 15 x (80 x 0.8 + 3 x 6.4) s "
-    "= 2.8 h here.",
-    scenarios=("paper",), seeds=tuple(range(15)), budgets=(80,)))
+    "Every tuner on `paper`, 15 seeds, budget 25, one validated point per cell (scored on the full "
+    "held-out set; within the 3-hour limit here).",
+    scenarios=("paper",), seeds=tuple(range(15)), budgets=(25,)))
 register_plan(Plan(
     "clearance-sweep",
-    "Every tuner at 0, 0.1, 0.25 and 0.5 mm clearance, 5 seeds, budget 100: 4 x 8 x 5 x (80 + 19.2) s = 4.4 h here.",
+    "Every tuner at 0, 0.1, 0.25 and 0.5 mm clearance, 5 seeds, budget 25.",
     scenarios=("clearance-0", "clearance-0.1", "clearance-0.25", "clearance-0.5"), seeds=tuple(range(5)),
-    budgets=(100,)))
+    budgets=(25,)))
 register_plan(Plan(
     "per-joint",
-    "Every tuner on 18-D per-joint gains (`paper-per-joint`), 5 seeds, budget 300: 8 x 5 x (240 + 25.6) s "
-    "= 3.0 h here.",
-    scenarios=("paper-per-joint",), seeds=tuple(range(5)), budgets=(300,)))
+    "Every tuner on 18-D per-joint gains (`paper-per-joint`), 5 seeds, budget 100 (checkpoints 25, 50, 100).",
+    scenarios=("paper-per-joint",), seeds=tuple(range(5)), budgets=(100,)))
 register_plan(Plan(
     "budgets",
-    "Every tuner on `paper` at budgets 50, 100, 300 and 1000, 5 seeds: 8 x 5 x (53 + 99 + 266 + 832) s = 13.9 h "
-    "here (the 1000 column alone 9.2 h): run it on a cluster (docs/bench.md).",
+    "Every tuner on `paper` at budgets 50, 100, 300 and 1000, 5 seeds: a cluster plan (docs/bench.md).",
     scenarios=("paper",), seeds=tuple(range(5)), budgets=(50, 100, 300, 1000)))
 register_plan(Plan(
     "toy",
@@ -210,6 +226,20 @@ def available_tuners() -> list:
 
     load_plugins()
     return optimizers.available()
+
+
+def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
+    """Wall time of ``plan`` from `EVALUATION_WALL_S` and `VALIDATION_DRAW_WALL_S` [s]; None for the
+    analytic toy scenarios. Counts every checkpoint as validated (an unchanged incumbent is validated
+    once, so this is an upper bound) and `ESTIMATE_TUNERS` when the plan runs every tuner."""
+    if any(scenario.startswith("toy") for scenario in plan.scenarios):
+        return None
+    n_tuners = len(plan.tuners) if plan.tuners is not None else ESTIMATE_TUNERS
+    draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
+    point_s = draws * VALIDATION_DRAW_WALL_S
+    per_seed = sum(EVALUATION_WALL_S * budget + point_s * len(checkpoints(budget)) for budget in plan.budgets)
+    total = len(plan.scenarios) * (n_tuners * len(plan.seeds) * per_seed + len(plan.references) * point_s)
+    return total / workers
 
 
 def checkpoints(budget: int) -> list:

@@ -44,6 +44,7 @@ class Cell:
     budget: int
     settings: dict = field(default_factory=dict)
     plugins: tuple = ()  # modules to import first (extra tuners/scenarios), also on remote workers
+    validation_size: int | None = None  # held-out draws that score the cell (None: the scenario's default)
 
     @property
     def key(self) -> tuple:
@@ -93,10 +94,10 @@ def plan_cells(plan: registry.Plan, *, tuners=None, scenarios=None, seeds=None, 
     scenarios = list(scenarios) if scenarios is not None else list(plan.scenarios)
     seeds = list(seeds) if seeds is not None else list(plan.seeds)
     budgets = list(budgets) if budgets is not None else list(plan.budgets)
-    cells = [Cell(plan.name, "reference", name, scenario, seeds[0], 0, {}, plugins)
+    cells = [Cell(plan.name, "reference", name, scenario, seeds[0], 0, {}, plugins, plan.validation_size)
              for scenario in scenarios for name in plan.references]
     cells += [Cell(plan.name, "tuner", tuner, scenario, int(seed), int(budget),
-                   dict(plan.tuner_settings.get(tuner, {})), plugins)
+                   dict(plan.tuner_settings.get(tuner, {})), plugins, plan.validation_size)
               for scenario in scenarios for budget in budgets for tuner in tuners for seed in seeds]
     return cells
 
@@ -123,7 +124,8 @@ def run_cell(cell: Cell, source: Provenance) -> dict:
     problem = None
     try:
         registry.load_plugins(cell.plugins)
-        problem = registry.SCENARIOS[cell.scenario].make_problem(max(cell.budget, 1), cell.seed)
+        sizes = {} if cell.validation_size is None else {"validation_size": cell.validation_size}
+        problem = registry.SCENARIOS[cell.scenario].make_problem(max(cell.budget, 1), cell.seed, **sizes)
         if not hasattr(problem, "validate"):
             raise TypeError(f"the problem of scenario {cell.scenario!r} has no validate(): no held-out score")
         if cell.kind == "reference":

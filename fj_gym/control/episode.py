@@ -23,7 +23,7 @@ from .scenario import Scenario, reference
 
 DEFAULT_GAINS = ControllerGains()
 DEFAULT_STEP = StepControl()
-BASELINE_CACHE_SIZE = 512  # a tuning problem's 8 + 64 draws, several problems at once
+BASELINE_CACHE_SIZE = 512  # a tuning problem's 8 + 128 draws, several problems at once
 EPISODE_TEMPLATE_CACHE_SIZE = 16  # each holds a whole episode's output buffers (~2.5 MB for `paper`)
 
 

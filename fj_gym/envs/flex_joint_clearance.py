@@ -122,7 +122,7 @@ class FlexJointClearanceEnv(gym.Env):
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
     | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
     | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.control.scenario_sets`) |
-    | `set_size` | `None` | number of draws of the set (default 8 for train, 64 for validation) |
+    | `set_size` | `None` | number of draws of the set (default 8 for train, 128 for validation) |
 
     Reset options: `clearance_mm` (one number or 6, [0, 5] mm), `payload_kg`
     ([0, 10]), `impact_time_s` (in [ramp_s, T − impact_duration_s]: after the

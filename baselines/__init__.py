@@ -11,13 +11,9 @@ random         uniform random search                   own (``baselines.random_s
 tpe            tree-structured Parzen estimator        optuna (``baselines.tpe``)
 =============  ======================================  ===========================
 
-Not registered (not ask/tell tuners), imported on their own:
-
-* ``baselines.references``: the fixed reference points "no PID" and "paper
-  gains (10, 23, 25)", and the paper's gain box ``PID_BOUNDS``;
-* ``baselines.ziegler_nichols``: the classical control baseline, a per-joint
-  Ziegler-Nichols ultimate-sensitivity autotune of the torque loop through the
-  closed-loop API (one-shot; its cost is the number of closed-loop runs).
+The task's fixed reference points (no PID, the paper's gains) and its gain box are
+``fj_gym.task.reference_points``; the Ziegler-Nichols autotune, a one-shot procedure
+on this arm's closed loop, is ``fj_gym.tuning.ziegler_nichols``.
 """
 
 from . import cmaes, de, nelder_mead, pso, random_search, tpe  # noqa: F401  (registers them)

@@ -54,7 +54,7 @@ register_envs()
 
 def __getattr__(name):
     if name == "TuningProblem":
-        from .tuning_problem import TuningProblem
+        from .tuning.problem import TuningProblem
 
         return TuningProblem
     raise AttributeError(f"module 'fj_gym' has no attribute {name!r}")

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from fj_gym.constants import PAPER_GAINS
-from fj_gym.control.episode import baseline, run_scenario, score
-from fj_gym.control.scenario import make_scenario
 from fj_gym.sim import StepControl
+from fj_gym.task.episode import baseline, run_scenario, score
+from fj_gym.task.scenario import make_scenario
 
 # The best point of results/problem_study.md, rounded to two decimals.
 STUDY_BEST = (-4.38, 1.01, 13.89)

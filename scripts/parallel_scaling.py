@@ -22,9 +22,9 @@ GAINS = (10.0, 23.0, 25.0)
 
 def _episodes(count: int) -> float:
     """Wall time [s] of `count` fresh `paper` episodes at GAINS in one run_episodes call."""
-    from fj_gym.control.closed_loop import pid_gain_matrix, run_episodes
-    from fj_gym.control.episode import start_episode
-    from fj_gym.control.scenario import make_scenario
+    from fj_gym.sim.closed_loop import pid_gain_matrix, run_episodes
+    from fj_gym.task.episode import start_episode
+    from fj_gym.task.scenario import make_scenario
 
     scenario = make_scenario("paper")
     episodes = [start_episode(scenario) for _ in range(count)]

@@ -1,4 +1,4 @@
-"""Derive the PID term scales κ_P, κ_I, κ_D by the documented rule (fj_gym.control.pid_scales).
+"""Derive the PID term scales κ_P, κ_I, κ_D by the documented rule (fj_gym.analysis.pid_scales).
 
     python scripts/pid_scales.py [--factor 2] [--scenario paper]
 
@@ -13,8 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_BLOWUP, DEFAULT_FACTOR, TERMS, derive_pid_scales
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.control.pid_scales import BOX_EDGE, DEFAULT_BLOWUP, DEFAULT_FACTOR, TERMS, derive_pid_scales
 
 UNITS = ("-", "1/s", "s")
 

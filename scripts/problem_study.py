@@ -152,7 +152,7 @@ def main(argv=None) -> int:
         f"{problem.validation_evaluations} validation episodes on `{args.scenario}`).",
         "",
         "J is normalised per scenario draw by the same draw without PID: **J = 1 is untuned**, lower is better "
-        "(`fj_gym/control/metrics.py`). Training cost = mean J over the "
+        "(`fj_gym/task/metrics.py`). Training cost = mean J over the "
         f"{problem.train_size} training draws; validated cost = mean J over the {problem.validation_size} held-out "
         "draws ± its standard error. PID: u = κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s on "
         "e = τ_d − τ_s, κ = (0.0783, 3.36, 2.93e-4) from `python scripts/pid_scales.py`.",

@@ -26,10 +26,10 @@ CLOSED_LOOP_FIELDS = ("t", "q", "q_dot", "spring_torque", "voltage", "current", 
 def trajectories() -> dict:
     """The arrays of both runs, keyed "open_loop/<field>" and "closed_loop/<field>"."""
     from fj_gym.constants import PAPER_GAINS
-    from fj_gym.control.episode import run_scenario
-    from fj_gym.control.scenario import make_scenario
-    from fj_gym.model import paper_arm
+    from fj_gym.presets import paper_arm
     from fj_gym.sim import seated_state, simulate_open_loop
+    from fj_gym.task.episode import run_scenario
+    from fj_gym.task.scenario import make_scenario
 
     arm = paper_arm(clearance_mm=0.25)
     _, _, hold_voltage, _ = seated_state(arm, POSE)

@@ -2,7 +2,7 @@
 
 Same run twice per row, once with ControllerGains() and once with
 ControllerGains(adapt=False); the measure is the RMS tracking error
-sqrt(mean ‖q − x_d‖²) over the whole 5 s run (fj_gym.control.robustness).
+sqrt(mean ‖q − x_d‖²) over the whole 5 s run (fj_gym.analysis.robustness).
 
     python scripts/robustness_table.py [--out results/robustness.md]
 """
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fj_gym.analysis.robustness import ModelError, adaptive_vs_frozen
 from fj_gym.constants import PAPER_GAINS as PAPER_PID
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.control.robustness import ModelError, adaptive_vs_frozen
-from fj_gym.control.scenario import make_scenario
+from fj_gym.task.scenario import make_scenario
 
 SCALES = (0.8, 1.0, 1.2)
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from fj_gym.constants import DEMO_IMPACT as IMPACT, DEMO_POSE as POSE, DEMO_VOLTAGE_STEP
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim import StepControl, seated_state, simulate_open_loop
 
 

@@ -19,7 +19,7 @@ def pose():
 @pytest.fixture(scope="session")
 def short_scenario():
     """The registered `short` task: 1 s, impact at 0.5 s."""
-    from fj_gym.control.scenario import make_scenario
+    from fj_gym.task.scenario import make_scenario
 
     return make_scenario("short")
 

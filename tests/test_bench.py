@@ -192,7 +192,7 @@ def test_unit_box_adapter_maps_and_tracks_incumbents():
 
 
 def test_reference_gains_match_baselines():
-    from baselines.references import PAPER_GAINS
+    from fj_gym.task.reference_points import PAPER_GAINS
 
     assert plans.PAPER_GAINS == PAPER_GAINS
     assert list(plans.REFERENCES["paper-gains"].gains(18)) == list(PAPER_GAINS) * 6
@@ -224,7 +224,7 @@ def test_report_tolerates_a_diverged_median_run(pool_runs, tmp_path):
     """A tuner whose incumbent diverges on validation has null per-joint figures (the rows of a real
     plan: JSON has no NaN); the report shows them as '-' instead of failing."""
     from fj_gym.bench.report import build_report
-    from fj_gym.control.metrics import DIVERGED_COST
+    from fj_gym.task.metrics import DIVERGED_COST
 
     rows = read_runs(pool_runs[1] / RUNS_FILE)
     for row in rows:

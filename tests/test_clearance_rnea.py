@@ -16,7 +16,7 @@ from fj_gym.dynamics.build import build_chain
 from fj_gym.dynamics.chain import make_workspace, rnea
 from fj_gym.dynamics.clearance_rnea import clearance_rnea, clearance_rnea_into, eccentricity_directions
 from fj_gym.integrators.interface import system_residual
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 
 N_STATES = 100
 RTOL = 1e-12

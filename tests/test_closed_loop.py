@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.control.closed_loop import pid_gain_matrix
-from fj_gym.control.episode import evaluate, run_scenario, torque_error
-from fj_gym.control.metrics import DIVERGED_COST, torque_ripple
-from fj_gym.control.scenario import make_scenario
+from fj_gym.sim.closed_loop import pid_gain_matrix
+from fj_gym.task.episode import evaluate, run_scenario, torque_error
+from fj_gym.task.metrics import DIVERGED_COST, torque_ripple
+from fj_gym.task.scenario import make_scenario
 
 SHORT = make_scenario("short")
 
@@ -81,7 +81,7 @@ def test_bad_pid_gains_raise_clear_errors(gains):
 
 
 def test_fj_sim_json_contract(capsys):
-    from fj_gym.sim_cli import main
+    from fj_gym.cli.sim import main
 
     assert main(["--scenario", "short", "--clearance-mm", "0.25", "--gains", "10,23,25", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)

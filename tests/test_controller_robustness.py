@@ -4,8 +4,8 @@ measured by the RMS tracking error over the same run."""
 import numpy as np
 import pytest
 
-from fj_gym.control.robustness import ModelError, adaptive_vs_frozen, nominal_reference
-from fj_gym.control.scenario import make_scenario, reference
+from fj_gym.analysis.robustness import ModelError, adaptive_vs_frozen, nominal_reference
+from fj_gym.task.scenario import make_scenario, reference
 
 # 5 s, 0.25 mm clearance in every joint, 200 N impact at 3 s; the plant's journal
 # stick–slip friction (μ_s = 0.08, μ_d = 0.05) and motor viscous friction are on.

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from fj_gym.demo import DEFAULT_OUT, fresh_default_folder, main
+from fj_gym.cli.demo import DEFAULT_OUT, fresh_default_folder, main
 
 
 @pytest.mark.parametrize("make_bad, message", [

@@ -15,15 +15,15 @@ import numpy as np
 import pytest
 from numba import njit
 
-from fj_gym.control.closed_loop import pid_gain_matrix, run_episodes, trajectory
-from fj_gym.control.episode import start_episode
-from fj_gym.control.scenario import make_scenario
 from fj_gym.dynamics.arm_system import TORQUE_INPUT, drive_links, make_arm_system
 from fj_gym.integrators import make_newton_cache
 from fj_gym.integrators.genalpha import factor_newton, solve_newton
 from fj_gym.integrators.interface import system_iteration_matrix
 from fj_gym.integrators.linalg import drive_factor, lu_factor, lu_solve
 from fj_gym.sim import seated_state
+from fj_gym.sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
+from fj_gym.task.episode import start_episode
+from fj_gym.task.scenario import make_scenario
 
 N_LINK, P = 18, 6
 LINKS = np.array([2, 5, 8, 11, 14, 17], dtype=np.int64)

@@ -6,7 +6,7 @@ import pytest
 
 from fj_gym.dynamics.arm_system import TORQUE_INPUT, make_arm_system
 from fj_gym.dynamics.energy import plant_energy
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim import StepControl, simulate_open_loop
 
 def _energy_drift(pose, rho_inf, damping=0.0):

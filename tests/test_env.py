@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import fj_gym
-from fj_gym.control.scenario import make_scenario
+from fj_gym.task.scenario import make_scenario
 
 # A 0.3 s task (impact at 0.2 s) keeps checker and PPO runs cheap; the physics is the full model.
 TINY = make_scenario("short").replace(name="tiny", duration_s=0.3, impact_time_s=0.2, ramp_s=0.1)

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from numba import typeof
 
-from fj_gym.control import episode as episode_module
-from fj_gym.control.closed_loop import run_episodes, trajectory
-from fj_gym.control.episode import DEFAULT_GAINS, DEFAULT_STEP, start_episode
-from fj_gym.control.scenario import make_scenario
+from fj_gym.sim.closed_loop import run_episodes, trajectory
+from fj_gym.task import episode as episode_module
+from fj_gym.task.episode import DEFAULT_GAINS, DEFAULT_STEP, start_episode
+from fj_gym.task.scenario import make_scenario
 
 
 def _arrays(value, path="episode"):

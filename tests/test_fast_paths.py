@@ -10,7 +10,7 @@ from numba import njit
 from fj_gym.control.backstepping import N_BASIS, N_CENTRES, N_CENTRES_PER_AXIS, rbf_features, spd_solve
 from fj_gym.dynamics.arm_system import contact_state, make_arm_system, normal_forces_into, tool_position
 from fj_gym.dynamics.chain import world_poses
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim import seated_state
 
 @pytest.fixture(scope="module")

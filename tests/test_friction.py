@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from fj_gym.dynamics.contact import (FLORES, LANKARANI_NIKRAVESH, clearance_force, cubic_step,
                                      friction_coefficient, hysteresis_factor, normal_force)
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 
 MU_S, MU_D, V_S, V_D = 0.08, 0.05, 1e-4, 1e-3
 # Steepest slope of μ(v): the stick branch, a cubic from −μ_s to μ_s over 2 v_s (peak 1.5·rise/run).

@@ -26,12 +26,12 @@ import numpy as np
 import pytest
 
 import optimizers
-from fj_gym.control.scenario import make_scenario
 from fj_gym.envs.flex_joint_clearance import FlexJointClearanceEnv
 from fj_gym.envs.options import apply_options, check_options
 from fj_gym.envs.vector import FlexJointClearanceVectorEnv
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim.openloop import simulate_open_loop
+from fj_gym.task.scenario import make_scenario
 from optimizers import FunctionProblem
 from optimizers.interfaces import AskTellTuner
 
@@ -85,7 +85,7 @@ def arm():
 
 def tuning_problem():
     if "tuning_problem" not in _shared:
-        from fj_gym.tuning_problem import TuningProblem
+        from fj_gym.tuning.problem import TuningProblem
 
         _shared["tuning_problem"] = TuningProblem(env={"scenario": "short"}, budget=5)
     return _shared["tuning_problem"]
@@ -260,7 +260,7 @@ def test_an_objective_returning_none_is_charged_nothing():
 
 
 def test_an_always_invalid_scenario_fails_when_the_tuning_problem_is_built():
-    from fj_gym.tuning_problem import TuningProblem
+    from fj_gym.tuning.problem import TuningProblem
 
     for env_kwargs, pattern in [({"scenario": "short", "impact_time_s": 0.1}, r"^impact_time_s"),
                                 ({"scenario": "short", "randomize": {"impact_time_s": (0.45, 0.999)}},
@@ -388,30 +388,30 @@ def _file_in_the_way(tmp: Path) -> str:
 
 CLI_CASES = [
     # (id, module, argv (with {tmp} and {file} placeholders), pattern the one line must match)
-    ("sim-clearance-beyond-bearing", "fj_gym.sim_cli", ["--clearance-mm", "25"], r"--clearance-mm: clearance_mm"),
-    ("sim-clearance-nan", "fj_gym.sim_cli", ["--clearance-mm", "nan"], r"--clearance-mm"),
-    ("sim-clearance-word", "fj_gym.sim_cli", ["--clearance-mm", "wide"], r"--clearance-mm"),
-    ("sim-scenario-unknown", "fj_gym.sim_cli", ["--scenario", "nope"], r"--scenario"),
-    ("sim-gains-words", "fj_gym.sim_cli", ["--gains", "a,b,c"], r"--gains"),
-    ("sim-gains-count", "fj_gym.sim_cli", ["--gains", "1,2"], r"--gains"),
-    ("sim-no-pid-and-gains", "fj_gym.sim_cli", ["--no-pid", "--gains", "1,2,3"], r"--no-pid and --gains"),
-    ("sim-unknown-option", "fj_gym.sim_cli", ["--fast"], r"--fast"),
-    ("sim-plot-under-a-file", "fj_gym.sim_cli", ["--plot", "{file}/fig.png"], r"--plot: .* is a file"),
-    ("sim-plot-into-a-folder", "fj_gym.sim_cli", ["--plot", "{tmp}"], r"--plot: .* is a folder"),
-    ("sim-plot-unknown-format", "fj_gym.sim_cli", ["--plot", "{tmp}/fig.xyz"], r"--plot: .* must end in"),
-    ("perf-episode-inf", "fj_gym.perf", ["--episode", "inf"], r"--episode"),
-    ("perf-episode-off-grid", "fj_gym.perf", ["--episode", "0.0005"], r"--episode"),
-    ("perf-naive-window-zero", "fj_gym.perf", ["--naive-window", "0"], r"--naive-window"),
-    ("perf-vector-negative", "fj_gym.perf", ["--vector", "-1"], r"--vector"),
-    ("perf-write-under-a-file", "fj_gym.perf", ["--write", "{file}/perf.md"], r"--write: .* is a file"),
-    ("perf-write-into-a-folder", "fj_gym.perf", ["--write", "{tmp}"], r"--write: .* is a folder"),
-    ("demo-duration-negative", "fj_gym.demo", ["--duration", "-1"], r"--duration"),
-    ("demo-duration-word", "fj_gym.demo", ["--duration", "long"], r"--duration"),
+    ("sim-clearance-beyond-bearing", "fj_gym.cli.sim", ["--clearance-mm", "25"], r"--clearance-mm: clearance_mm"),
+    ("sim-clearance-nan", "fj_gym.cli.sim", ["--clearance-mm", "nan"], r"--clearance-mm"),
+    ("sim-clearance-word", "fj_gym.cli.sim", ["--clearance-mm", "wide"], r"--clearance-mm"),
+    ("sim-scenario-unknown", "fj_gym.cli.sim", ["--scenario", "nope"], r"--scenario"),
+    ("sim-gains-words", "fj_gym.cli.sim", ["--gains", "a,b,c"], r"--gains"),
+    ("sim-gains-count", "fj_gym.cli.sim", ["--gains", "1,2"], r"--gains"),
+    ("sim-no-pid-and-gains", "fj_gym.cli.sim", ["--no-pid", "--gains", "1,2,3"], r"--no-pid and --gains"),
+    ("sim-unknown-option", "fj_gym.cli.sim", ["--fast"], r"--fast"),
+    ("sim-plot-under-a-file", "fj_gym.cli.sim", ["--plot", "{file}/fig.png"], r"--plot: .* is a file"),
+    ("sim-plot-into-a-folder", "fj_gym.cli.sim", ["--plot", "{tmp}"], r"--plot: .* is a folder"),
+    ("sim-plot-unknown-format", "fj_gym.cli.sim", ["--plot", "{tmp}/fig.xyz"], r"--plot: .* must end in"),
+    ("perf-episode-inf", "fj_gym.cli.perf", ["--episode", "inf"], r"--episode"),
+    ("perf-episode-off-grid", "fj_gym.cli.perf", ["--episode", "0.0005"], r"--episode"),
+    ("perf-naive-window-zero", "fj_gym.cli.perf", ["--naive-window", "0"], r"--naive-window"),
+    ("perf-vector-negative", "fj_gym.cli.perf", ["--vector", "-1"], r"--vector"),
+    ("perf-write-under-a-file", "fj_gym.cli.perf", ["--write", "{file}/perf.md"], r"--write: .* is a file"),
+    ("perf-write-into-a-folder", "fj_gym.cli.perf", ["--write", "{tmp}"], r"--write: .* is a folder"),
+    ("demo-duration-negative", "fj_gym.cli.demo", ["--duration", "-1"], r"--duration"),
+    ("demo-duration-word", "fj_gym.cli.demo", ["--duration", "long"], r"--duration"),
 ]
-#: fj_gym/demo.py still prints argparse's usage line before the error (it has not moved to
-#: fj_gym.cli_args.OneLineArgumentParser); its exit status and the absence of a traceback are checked.
+#: fj_gym/cli/demo.py still prints argparse's usage line before the error (it has not moved to
+#: fj_gym.cli.args.OneLineArgumentParser); its exit status and the absence of a traceback are checked.
 MULTI_LINE_CLIS: set = set()
-PROGRAMS = {"fj_gym.sim_cli": "fj-sim", "fj_gym.perf": "fj-perf", "fj_gym.demo": "fj-demo"}
+PROGRAMS = {"fj_gym.cli.sim": "fj-sim", "fj_gym.cli.perf": "fj-perf", "fj_gym.cli.demo": "fj-demo"}
 
 
 #: run in their own interpreter, as a user runs them (the rest run in-process through main(argv),

@@ -32,7 +32,7 @@ from fj_gym.dynamics.arm_system import make_arm_system
 from fj_gym.dynamics.build import build_chain
 from fj_gym.dynamics.chain import PRISMATIC, REVOLUTE, mass_matrix
 from fj_gym.dynamics.rigid import rigid_mass_matrix
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim import seated_state, simulate_open_loop
 
 Q0 = np.array([0.3, -0.5, 0.8, 0.2, 0.5, 0.1])

@@ -14,6 +14,8 @@ env's modules). gymnasium 1.x has no lazy plugin registration, and
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -29,31 +31,21 @@ LAYERS = [
     ("model", ["fj_gym.model"]),
     ("integrators", ["fj_gym.integrators"]),
     ("dynamics", ["fj_gym.dynamics"]),
-    ("sim", ["fj_gym.sim"]),
-    ("analysis", ["fj_gym.modal", "fj_gym.reference"]),
-    ("control", ["fj_gym.control"]),
+    # paper_arm's default damping comes from the rigid mass matrix at the home pose.
+    ("presets", ["fj_gym.presets"]),
+    ("control", ["fj_gym.control"]),  # the control law
+    ("sim", ["fj_gym.sim"]),  # open loop and the compiled closed loop
+    ("task", ["fj_gym.task"]),  # scenarios, scenario sets, episodes, metrics and cost, reference points
+    ("analysis", ["fj_gym.analysis", "fj_gym.reference"]),  # modal, robustness, PID scales; Radau
     ("envs", ["fj_gym.envs"]),
     # The fj_gym package itself registers the env and exposes TuningProblem.
-    ("tuning", ["fj_gym.tuning_problem", "fj_gym"]),
-    ("cli", ["fj_gym.perf", "fj_gym.perf_profile", "fj_gym.perf_vector", "fj_gym.perf_tuning", "fj_gym.demo",
-             "fj_gym.sim_cli", "fj_gym.cli_args",
-             "fj_gym.bench"]),
+    ("tuning", ["fj_gym.tuning", "fj_gym"]),
+    ("cli", ["fj_gym.cli", "fj_gym.bench"]),
     # RL trains on the env and scores like the bench: above everything it uses.
     ("rl", ["baselines.rl"]),
 ]
 # Packages split into several layers: their bare name matches only itself.
 SPLIT_PACKAGES = {"fj_gym"}
-
-# Upward imports left for the module moves, each with why it is there.
-ALLOWED = {
-    # paper_arm is a preset: its damping comes from the rigid mass matrix at the home
-    # pose. Moves to a presets module above dynamics.
-    ("fj_gym.model.arm", "fj_gym.dynamics.rigid"),
-    # Ziegler-Nichols is specific to this arm: it runs closed-loop episodes per joint.
-    # Moves into fj_gym's tuning layer and scores through TuningProblem.
-    ("baselines.ziegler_nichols", "fj_gym.control.episode"),
-    ("baselines.ziegler_nichols", "fj_gym.control.scenario"),
-}
 
 
 def layer_of(module: str) -> int | None:
@@ -119,21 +111,16 @@ def upward_imports() -> set[tuple[str, str]]:
 
 def test_no_module_imports_a_higher_layer():
     names = [name for name, _ in LAYERS]
-    found = sorted(upward_imports() - ALLOWED)
+    found = sorted(upward_imports())
     assert not found, "upward imports (layer order: " + " < ".join(names) + "):\n" + "\n".join(
         f"  {importer} ({names[layer_of(importer)]}) imports {imported} ({names[layer_of(imported)]})"
         for importer, imported in found)
 
 
-def test_every_allowed_upward_import_is_still_there():
-    stale = sorted(ALLOWED - upward_imports())
-    assert not stale, f"remove from ALLOWED, the import is gone: {stale}"
-
-
 @pytest.mark.parametrize("source, expected", [
     ("from ..dynamics.rigid import rigid_mass_matrix", "fj_gym.dynamics.rigid"),
     ("from . import kinematics", "fj_gym.model.kinematics"),
-    ("import fj_gym.control.episode", "fj_gym.control.episode"),
+    ("import fj_gym.task.episode", "fj_gym.task.episode"),
 ])
 def test_imports_are_resolved(tmp_path, monkeypatch, source, expected):
     """The walker resolves relative imports as Python does (from fj_gym/model/x.py)."""
@@ -144,7 +131,15 @@ def test_imports_are_resolved(tmp_path, monkeypatch, source, expected):
 
 def test_layer_lookup():
     assert layer_of("fj_gym.dynamics.rigid") > layer_of("fj_gym.model.arm")
-    assert layer_of("fj_gym") == layer_of("fj_gym.tuning_problem")
+    assert layer_of("fj_gym.presets") > layer_of("fj_gym.dynamics.rigid")
+    assert layer_of("fj_gym.tuning.ziegler_nichols") > layer_of("fj_gym.task.episode")
+    assert layer_of("fj_gym") == layer_of("fj_gym.tuning.problem")
     assert layer_of("fj_gym.new_module") is None, "a new root module must be given a layer"
     assert layer_of("baselines.pso") > layer_of("optimizers.registry")
     assert layer_of("baselines.rl.train") > layer_of("fj_gym.bench.runner") > layer_of("baselines.pso")
+
+
+def test_importing_the_model_loads_no_dynamics():
+    code = "import sys, fj_gym.model; print(sorted(m for m in sys.modules if m.startswith('fj_gym.dynamics')))"
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]"

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from numba import njit
 
-from fj_gym.control.episode import start_episode
-from fj_gym.control.scenario import make_scenario
 from fj_gym.dynamics.arm_system import TORQUE_INPUT, make_arm_system
 from fj_gym.integrators import make_newton_cache
 from fj_gym.integrators.interface import system_iteration_matrix
 from fj_gym.integrators.linalg import lu_factor, lu_solve, make_profile
 from fj_gym.sim import StepControl, seated_state
+from fj_gym.task.episode import start_episode
+from fj_gym.task.scenario import make_scenario
 
 
 # ----------------------------------------------------------------- helpers

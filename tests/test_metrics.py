@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fj_gym.control.metrics import (
+from fj_gym.task.metrics import (
     DIVERGED_COST,
     NON_DIVERGED_CAP_FRACTION,
     SETTLING_ABSOLUTE_FLOOR_NM,

@@ -22,9 +22,9 @@ from scipy.linalg import eigh
 
 import fj_gym
 from independent_rotations import axis_rotation, rpy_rotation
+from fj_gym.analysis.modal import PAPER_TABLE2_HZ, calibrate_stiffness, gravity_stiffness, modal_analysis, modal_table
 from fj_gym.dynamics.rigid import rigid_mass_matrix
-from fj_gym.modal import PAPER_TABLE2_HZ, calibrate_stiffness, gravity_stiffness, modal_analysis, modal_table
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 
 Q0 = np.array([0.3, -0.5, 0.8, 0.2, 0.5, 0.1])
 G = 9.81

@@ -8,8 +8,8 @@ import re
 import numpy as np
 import pytest
 
-from fj_gym.model import ArmModel, contact_stiffness, inertia_violations, paper_arm, repair_inertia
-from fj_gym.model.arm import TABLE1_INERTIA
+from fj_gym.model import ArmModel, contact_stiffness, inertia_violations, repair_inertia
+from fj_gym.presets import TABLE1_INERTIA, paper_arm
 
 PER_JOINT = ("clearance", "bearing_radius", "young_modulus", "poisson", "restitution",
              "stiffness", "damping", "gear_ratio", "rotor_inertia", "motor_viscous",

@@ -20,7 +20,7 @@ from fj_gym.integrators import (advance, coefficient_array, generalized_alpha, g
 from fj_gym.integrators.genalpha import ETA_REUSES, MAX_ETA
 from fj_gym.integrators.interface import borrowed, system_iteration_matrix, system_residual
 from fj_gym.integrators.linalg import lu_factor, lu_solve, make_profile
-from fj_gym.model import paper_arm
+from fj_gym.presets import paper_arm
 from fj_gym.sim import StepControl, seated_state
 
 NEWTON_TOL = 1e-8

@@ -22,8 +22,8 @@ import pytest
 
 import fj_gym
 from independent_rotations import axis_rotation, rpy_rotation
-from fj_gym.model import paper_arm
 from fj_gym.model.kinematics import clearance_plane
+from fj_gym.presets import paper_arm
 from fj_gym.sim import StepControl, seated_state, simulate_open_loop
 
 Q0 = np.array([0.3, -0.5, 0.8, 0.2, 0.5, 0.1])

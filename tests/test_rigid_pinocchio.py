@@ -13,8 +13,7 @@ pin = pytest.importorskip("pinocchio")
 pytestmark = pytest.mark.pinocchio
 
 from fj_gym.dynamics import rigid_bias, rigid_gravity, rigid_mass_matrix
-from fj_gym.model import paper_arm
-from fj_gym.model.arm import TABLE1_COM, TABLE1_MASS
+from fj_gym.presets import TABLE1_COM, TABLE1_MASS, paper_arm
 
 N_STATES = 20
 RTOL = 1e-9

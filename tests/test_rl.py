@@ -15,7 +15,7 @@ import pytest
 
 import fj_gym
 import optimizers
-from fj_gym.control.scenario import make_scenario
+from fj_gym.task.scenario import make_scenario
 
 pytestmark = pytest.mark.rl
 

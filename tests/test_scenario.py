@@ -4,9 +4,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fj_gym.control.scenario import (SCENARIOS, Reference, Scenario, desired_state, journal_loads,
-                                     make_scenario, randomized, reference, reversal_report, sign_changes)
 from fj_gym.dynamics.rigid import rigid_bias, rigid_gravity, rigid_mass_matrix
+from fj_gym.task.scenario import (SCENARIOS, Reference, Scenario, desired_state, journal_loads,
+                                  make_scenario, randomized, reference, reversal_report, sign_changes)
 
 SWEEP = {"clearance-0": 0.0, "clearance-0.1": 0.1, "clearance-0.25": 0.25, "clearance-0.5": 0.5}
 

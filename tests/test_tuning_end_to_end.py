@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fj_gym
-from fj_gym.control.metrics import CostWeights
+from fj_gym.task.metrics import CostWeights
 from optimizers.problem import BudgetExceededError
 from optimizers.registry import available, make
 from optimizers.run import minimize_problem

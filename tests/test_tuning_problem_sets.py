@@ -11,8 +11,8 @@ import pytest
 
 import fj_gym
 from fj_gym.control.backstepping import ControllerGains, pid_output
-from fj_gym.control.scenario import make_scenario
-from fj_gym.control.scenario_sets import SET_SIZES, ScenarioDistribution, scenario_set
+from fj_gym.task.scenario import make_scenario
+from fj_gym.task.scenario_sets import SET_SIZES, ScenarioDistribution, scenario_set
 from optimizers import BudgetExceededError
 
 DT = 1e-3
@@ -78,7 +78,7 @@ def test_controller_settings_validate_the_pid_choices():
 
 
 def test_scale_derivation_reproduces_the_default_kappas():
-    from fj_gym.control.pid_scales import BOX_EDGE, DEFAULT_FACTOR, derive_pid_scales
+    from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_FACTOR, derive_pid_scales
 
     derived = derive_pid_scales("demand", "paper")
     defaults = ControllerGains()
@@ -104,8 +104,8 @@ def test_sets_are_disjoint_fixed_and_extend_by_prefix():
 
 
 def test_sets_are_bitwise_identical_in_another_process():
-    code = ("import hashlib; from fj_gym.control.scenario import make_scenario; "
-            "from fj_gym.control.scenario_sets import scenario_set; b = make_scenario('paper'); "
+    code = ("import hashlib; from fj_gym.task.scenario import make_scenario; "
+            "from fj_gym.task.scenario_sets import scenario_set; b = make_scenario('paper'); "
             "print(hashlib.sha256(repr(scenario_set(b, 'train')).encode()).hexdigest(), "
             "hashlib.sha256(repr(scenario_set(b, 'validation')).encode()).hexdigest())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()

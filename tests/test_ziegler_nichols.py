@@ -1,4 +1,4 @@
-"""Ziegler–Nichols autotune of the torque loop (baselines.ziegler_nichols) and the fixed references.
+"""Ziegler–Nichols autotune of the torque loop (fj_gym.tuning.ziegler_nichols) and the fixed references.
 
 The closed-loop tests run the `short` scenario (0.25 s a run once compiled):
 one full default autotune (81 runs, ~25 s) and two small identical ones for
@@ -8,10 +8,10 @@ determinism (~3 s).
 import numpy as np
 import pytest
 
-import fj_gym.control.episode as episode
-from baselines import references as refs
+import fj_gym.task.episode as episode
 from fj_gym.control.backstepping import ControllerGains
-from baselines.ziegler_nichols import RULES, _period_ticks, fit_into_box, ziegler_nichols_autotune, zn_gains
+from fj_gym.task import reference_points as refs
+from fj_gym.tuning.ziegler_nichols import RULES, _period_ticks, fit_into_box, ziegler_nichols_autotune, zn_gains
 
 BOX = refs.PID_BOUNDS
 

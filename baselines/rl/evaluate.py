@@ -10,7 +10,7 @@ or an `(actions, state)` pair. Three kinds ship here or in SB3:
 * anything else with that method (a gain schedule, a lookup table).
 
 A *run* is one (predictor, scenario, seed): every draw of the scenario's held-out validation
-set (`fj_gym.control.scenario_sets`, the draws `TuningProblem.validate` uses) runs one whole
+set (`fj_gym.task.scenario_sets`, the draws `TuningProblem.validate` uses) runs one whole
 episode, in tuning mode one step with the proposed gains, in scheduling mode step after step
 until the episode ends; the row's `val_cost` is the mean J over the draws and `val_se` its
 standard error, the same fields `fj-bench` writes (fj_gym/bench/runner.py), so RL rows and
@@ -25,10 +25,10 @@ import gymnasium as gym
 import numpy as np
 
 from fj_gym.bench.runner import provenance
-from fj_gym.control.scenario_sets import set_size
 from fj_gym.envs import ENV_ID
 from fj_gym.envs.flex_joint_clearance import GAIN_HIGH, GAIN_LOW
-from fj_gym.tuning_problem import unbatch_info
+from fj_gym.task.scenario_sets import set_size
+from fj_gym.tuning.problem import unbatch_info
 
 #: most episodes simulated in one vector-env call (each holds ~2.5 MB of buffers on `paper`)
 EPISODES_PER_CALL = 64

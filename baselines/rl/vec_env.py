@@ -16,7 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvWrapper
 
 from fj_gym.envs import ENV_ID
-from fj_gym.tuning_problem import unbatch_info
+from fj_gym.tuning.problem import unbatch_info
 
 
 class NativeVecEnv(VecEnv):

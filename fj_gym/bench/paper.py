@@ -10,7 +10,7 @@ Writes, in --out:
 | fig9_spring_torque.png | Fig 9(b)-(g) | τ_s and τ_pre of joints 1-6 and e_τ = τ_s − τ_pre, without PID and with the tuned PID + adaptive control |
 | fig9_amplitudes.csv | Fig 9 text | half peak-to-peak of e_τ after the impact [N·mm], beside the paper's |
 | fig10_deviation_after_control.png | Fig 10 | as Fig 3, with the tuned PID |
-| table2_modes.csv | Table 2 | motors-locked natural frequencies [Hz] (`fj_gym.modal`) |
+| table2_modes.csv | Table 2 | motors-locked natural frequencies [Hz] (`fj_gym.analysis.modal`) |
 | table4_deformation.csv | Table 4 | per joint: max spring deflection |θ − q| [mrad], journal eccentricity [mm], penetration [µm], peak contact force [N] |
 | fig7_afsa_convergence.png/.csv | Fig 7 | best-so-far J of a short paper-settings AFSA run against generations |
 | README.md | - | the point-by-point comparison |
@@ -110,9 +110,9 @@ def run_recorded(cases) -> list[RecordedRun]:
     with tick_end does), which is bitwise the same run as in one piece; between calls the state at
     that row's time is read for θ − q, the eccentricities and the penetrations.
     """
-    from ..control.closed_loop import advance_loops, pid_gain_matrix, run_episodes, trajectory
-    from ..control.episode import start_episode
     from ..dynamics.arm_system import contact_state
+    from ..sim.closed_loop import advance_loops, pid_gain_matrix, run_episodes, trajectory
+    from ..task.episode import start_episode
 
     # numba.typed by name: a module whose source imports numba joins the key of fj_gym's numba
     # cache folder (fj_gym._numba_cache_dir), and editing this file must not recompile the package.
@@ -169,7 +169,7 @@ def torque_amplitudes_nmm(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.
     """Per joint [N·mm]: half peak-to-peak of e_τ over [t_impact, T]; of e_τ high-passed above
     5 Hz (the vibration part, the slow tracking part removed) over the same window; and of the
     high-passed e_τ before the impact, over [ramp end, t_impact) (the chatter the impact adds to)."""
-    from ..control.metrics import torque_ripple, vibration_envelope
+    from ..task.metrics import torque_ripple, vibration_envelope
 
     traj = run.trajectory
     error = traj.spring_torque - traj.tau_pre
@@ -357,9 +357,9 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     gains: the tuned shared (Kp, Ki, Kd) (default `default_gains()`); quick: the `short` task
     and QUICK_AFSA_BUDGET instead of `paper` and DEFAULT_AFSA_BUDGET.
     """
-    from ..control.scenario import make_scenario
-    from ..modal import PAPER_TABLE2_HZ, modal_analysis
+    from ..analysis.modal import PAPER_TABLE2_HZ, modal_analysis
     from ..constants import DEMO_POSE
+    from ..task.scenario import make_scenario
 
     started = time.perf_counter()
     out = Path(out)
@@ -499,7 +499,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned, before, ripple, vibration, modes,
                 deformation, arm, afsa, sim_wall, total_wall) -> str:
     """README.md of the folder: each paper figure/table beside what this model gives, from the numbers above."""
-    from ..modal import PAPER_TABLE2_HZ
+    from ..analysis.modal import PAPER_TABLE2_HZ
 
     ripple0, ripple1 = ripple
     vib0, vib1, pre0, pre1 = vibration
@@ -517,7 +517,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "The numbers below are what this model gives, not a reproduction.",
         "",
         f"Tuned PID gains (Kp, Ki, Kd) = {_fmt(gains)}, shared by the six joints: {gains_source}. "
-        "They enter the PID on the backstepping's torque demand with the scales κ of `fj_gym.control.pid_scales` "
+        "They enter the PID on the backstepping's torque demand with the scales κ of `fj_gym.analysis.pid_scales` "
         "(docs/control-and-cost.md), so they are not numerically the paper's gains.",
         "",
     ]
@@ -609,7 +609,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
     lines += [
         "## Table 2: natural frequencies",
         "",
-        "`fj_gym.modal.modal_analysis`: rigid links on the joint springs, motors locked, linearised with the "
+        "`fj_gym.analysis.modal.modal_analysis`: rigid links on the joint springs, motors locked, linearised with the "
         "gravity stiffness, at the task's centre pose q0 and at the demo pose (docs/model.md). The paper's "
         "come from a finite-element model with flexible links (`table2_modes.csv`):",
         "",
@@ -624,7 +624,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         f"- The lowest mode here is {modes_task.frequencies_hz[0]:.2f} Hz against the paper's 1.95 Hz, the "
         f"highest {modes_task.frequencies_hz[5]:.1f} Hz against 81.41 Hz: the joint stiffness "
         f"({_stiffness_text(arm.stiffness)}) is an assumption (harmonic-drive "
-        "range), not fitted to Table 2; `fj_gym.modal.calibrate_stiffness` can fit it, at stiffnesses outside "
+        "range), not fitted to Table 2; `fj_gym.analysis.modal.calibrate_stiffness` can fit it, at stiffnesses outside "
         "that range. The paper's repeated 1.95 Hz pair and its \"maximum deformation\" column (a finite-element "
         "mode-shape amplitude) have no counterpart in a rigid-link model; mode shapes here are normalised to a "
         "unit largest entry.",

@@ -21,6 +21,8 @@ from typing import Callable
 
 import numpy as np
 
+from ..constants import PAPER_GAINS
+
 
 #: evaluations at which the incumbent is validated for anytime curves (as far as the budget goes)
 CHECKPOINTS = (25, 50, 100, 300, 1000)
@@ -39,7 +41,7 @@ OPTIONAL_TUNER_MODULES = ("optimizers.afsa_adaptive",)
 #: and validate_wall_s / validation_evaluations over the rows of results/bench/quick
 EVALUATION_WALL_S = 2.24
 VALIDATION_DRAW_WALL_S = 0.31
-#: held-out draws of an env scenario when a plan does not say (fj_gym.control.scenario_sets)
+#: held-out draws of an env scenario when a plan does not say (fj_gym.task.scenario_sets)
 DEFAULT_VALIDATION_SIZE = 128
 #: tuners an estimate counts when a plan runs "every registered tuner" (9 with ppo-tuner)
 ESTIMATE_TUNERS = 9
@@ -107,10 +109,6 @@ register_scenario("toy-slow", _ToyProblemFactory(seconds_per_evaluation=0.02),
 
 
 # ---------------------------------------------------------- reference points
-#: baselines.references.PAPER_GAINS, repeated here so that `fj-bench` answers bad input without
-#: importing every tuner library (tests/test_bench.py checks that they agree)
-PAPER_GAINS = (10.0, 23.0, 25.0)
-
 @dataclass(frozen=True)
 class ReferenceGains:
     """A fixed gain setting scored like a tuner's result: ``gains(dim)`` gives the (dim,) vector."""
@@ -120,7 +118,7 @@ class ReferenceGains:
     description: str
 
     def gains(self, dim: int) -> np.ndarray:
-        # Zero gains with the loop on give the no-PID trajectory (baselines.references).
+        # Zero gains with the loop on give the no-PID trajectory (fj_gym.task.reference_points).
         if self.per_axis is None:
             return np.zeros(dim)
         return np.tile(np.asarray(self.per_axis, dtype=float), dim // len(self.per_axis))

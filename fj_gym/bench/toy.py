@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.references import PID_BOUNDS
+from fj_gym.task.reference_points import PID_BOUNDS
 from optimizers.problem import FunctionProblem
 
 #: seed of the held-out draws: fixed, shared by every cell

@@ -1,1 +1,2 @@
-"""Closed loop: scenario, adaptive backstepping controller, PID torque loop, metrics."""
+"""The control law: adaptive backstepping with barrier Lyapunov functions and RBF networks,
+plus the discrete PID torque loop (`backstepping`)."""

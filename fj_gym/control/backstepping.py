@@ -120,7 +120,7 @@ class ControllerGains:
     adapt: bool = True
     pid_form: str = "scaled"
     pid_reference: str = "demand"
-    # From `python scripts/pid_scales.py` (fj_gym.control.pid_scales.derive_pid_scales, reference
+    # From `python scripts/pid_scales.py` (fj_gym.analysis.pid_scales.derive_pid_scales, reference
     # "demand", factor 2, on `paper`): each term alone is unstable at twice the box edge.
     kappa_p: float = 0.0783
     kappa_i: float = 3.36

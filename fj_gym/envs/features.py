@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.metrics import EpisodeMetrics
+from ..task.metrics import EpisodeMetrics
 from .options import LIMITS
 
 N_JOINTS = 6

@@ -5,12 +5,12 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
-from ..control.closed_loop import pid_gain_matrix, run_episodes, trajectory
-from ..control.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
-from ..control.metrics import CostWeights, EpisodeMetrics
+from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
+from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
+from ..task.metrics import CostWeights, EpisodeMetrics
+from ..task.scenario_sets import check_set_name, scenario_set
+from ..task.scenario_sets import set_size as set_size_of
 from . import features
-from ..control.scenario_sets import check_set_name, scenario_set
-from ..control.scenario_sets import set_size as set_size_of
 from .options import apply_options, check_derived, check_options, resolve_scenario
 from .render import draw, to_rgb
 
@@ -121,7 +121,7 @@ class FlexJointClearanceEnv(gym.Env):
     | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
     | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
-    | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.control.scenario_sets`) |
+    | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.task.scenario_sets`) |
     | `set_size` | `None` | number of draws of the set (default 8 for train, 64 for validation) |
 
     Reset options: `clearance_mm` (one number or 6, [0, 5] mm), `payload_kg`
@@ -221,14 +221,14 @@ class FlexJointClearanceEnv(gym.Env):
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        scenario = self._begin_reset(seed, options)
-        return self._finish_reset(prepare_baselines([scenario], DEFAULT_GAINS, DEFAULT_STEP)[0])
+        scenario = self.begin_reset(seed, options)
+        return self.finish_reset(prepare_baselines([scenario], DEFAULT_GAINS, DEFAULT_STEP)[0])
 
     def step(self, action):
         gains, clipped = self.check_action(action)
-        episode, pid, tick_end = self._begin_step(gains, clipped)
+        episode, pid, tick_end = self.begin_step(gains, clipped)
         run_episodes([episode], pid[None], [True], tick_end)
-        return self._finish_step()
+        return self.finish_step()
 
     def render(self):
         if self.render_mode is None:
@@ -286,7 +286,6 @@ class FlexJointClearanceEnv(gym.Env):
         """Gains in the box → [−1, 1]."""
         return 2.0 * (np.asarray(gains, dtype=float) - self.gain_low) / (self.gain_high - self.gain_low) - 1.0
 
-    # ------------------------------------------- split steps (vector env uses them)
     def _segment_ticks(self, segment_s) -> int:
         try:
             seconds = float(segment_s)
@@ -299,7 +298,12 @@ class FlexJointClearanceEnv(gym.Env):
                              f"(0, {self._base.duration_s}] s, got {segment_s!r}")
         return int(ticks)
 
-    def _begin_reset(self, seed, options):
+    # ------------------------------- reset and step in two halves (the vector env batches the middle)
+    def begin_reset(self, seed, options):
+        """First half of `reset`: seed, check `options`, pick the scenario and return it.
+
+        Its no-PID baseline (`prepare_baselines`) goes to `finish_reset`.
+        """
         super().reset(seed=seed)
         if options is not None and not isinstance(options, dict):
             raise ValueError(f"options: expected a dict, got {type(options).__name__}")
@@ -325,7 +329,11 @@ class FlexJointClearanceEnv(gym.Env):
         self.scenario = draws[int(draw)]
         return self.scenario
 
-    def _finish_reset(self, baseline):
+    def finish_reset(self, baseline):
+        """Second half of `reset`, given the scenario's no-PID baseline (None: it diverged).
+
+        Returns (observation, info).
+        """
         self._baseline = baseline
         self._traj = None
         self._done = False
@@ -342,8 +350,11 @@ class FlexJointClearanceEnv(gym.Env):
                 "baseline_ripple_Nm": np.full(6, np.inf) if baseline is None else baseline.ripple_Nm.copy()}
         return observation, info
 
-    def _begin_step(self, gains, clipped):
-        """Set up the next run; returns (episode, PID matrix (6, 3), tick_end)."""
+    def begin_step(self, gains, clipped):
+        """First half of `step`, on gains from `check_action`.
+
+        Returns (episode, PID matrix (6, 3), tick_end) for `run_episodes`.
+        """
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
         if self._done:
@@ -360,7 +371,11 @@ class FlexJointClearanceEnv(gym.Env):
         self._pending = (self._episode.rows, clipped)
         return self._episode, pid, tick_end
 
-    def _finish_step(self):
+    def finish_step(self):
+        """Second half of `step`, once `run_episodes` ran the episode to tick_end.
+
+        Returns (observation, reward, terminated, truncated, info).
+        """
         first_row, clipped = self._pending
         self._pending = None
         if self.mode == "tuning":

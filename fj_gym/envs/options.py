@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.scenario import N_JOINTS, RANDOMIZABLE, Scenario, finite_number, make_scenario, randomized
+from ..task.scenario import N_JOINTS, RANDOMIZABLE, Scenario, finite_number, make_scenario, randomized
 
 #: Range of each scalar option; these are also the observation bounds of the descriptor.
 LIMITS = {

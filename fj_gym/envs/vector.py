@@ -5,8 +5,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..control.closed_loop import run_episodes
-from ..control.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines
+from ..sim.closed_loop import run_episodes
+from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines
 from .flex_joint_clearance import FlexJointClearanceEnv
 
 
@@ -88,13 +88,13 @@ class FlexJointClearanceVectorEnv(VectorEnv):
         if stepping.size:
             episodes, pids, ends = [], [], []
             for i in stepping:
-                episode, pid, tick_end = self.envs[i]._begin_step(*checked[i])
+                episode, pid, tick_end = self.envs[i].begin_step(*checked[i])
                 episodes.append(episode)
                 pids.append(pid)
                 ends.append(tick_end)
             run_episodes(episodes, np.stack(pids), np.ones(len(episodes), dtype=bool), np.array(ends))
             for i in stepping:
-                obs, reward, term, trunc, info = self.envs[i]._finish_step()
+                obs, reward, term, trunc, info = self.envs[i].finish_step()
                 self._observations[i] = obs
                 rewards[i], terminated[i], truncated[i] = reward, term, trunc
                 infos = self._add_info(infos, info, i)
@@ -131,11 +131,11 @@ class FlexJointClearanceVectorEnv(VectorEnv):
     def _reset_some(self, indices, seeds, options) -> list:
         """Reset sub-envs `indices`; options is one dict for all, or a list of one dict per index."""
         per_env = options if isinstance(options, list) else [options] * len(indices)
-        scenarios = [self.envs[i]._begin_reset(s, o) for i, s, o in zip(indices, seeds, per_env)]
+        scenarios = [self.envs[i].begin_reset(s, o) for i, s, o in zip(indices, seeds, per_env)]
         baselines = prepare_baselines(scenarios, DEFAULT_GAINS, DEFAULT_STEP)
         infos = []
         for i, baseline in zip(indices, baselines):
-            obs, info = self.envs[i]._finish_reset(baseline)
+            obs, info = self.envs[i].finish_reset(baseline)
             self._observations[i] = obs
             infos.append(info)
         return infos

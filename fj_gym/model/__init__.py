@@ -1,5 +1,5 @@
-"""Arm models: the paper preset, validation, URDF export."""
-from .arm import CONTACT_LAWS, ArmModel, contact_stiffness, paper_arm
+"""Arm models: parameters and their validation, inertia repair, URDF export (the presets are `fj_gym.presets`)."""
+from .arm import CONTACT_LAWS, ArmModel, contact_stiffness
 from .inertia import inertia_violations, repair_inertia
 
-__all__ = ["ArmModel", "paper_arm", "contact_stiffness", "inertia_violations", "repair_inertia", "CONTACT_LAWS"]
+__all__ = ["ArmModel", "contact_stiffness", "inertia_violations", "repair_inertia", "CONTACT_LAWS"]

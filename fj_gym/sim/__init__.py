@@ -1,4 +1,4 @@
-"""Simulation drivers built on the compiled plant."""
+"""Simulation drivers built on the compiled plant: the open loop and the compiled closed loop (`closed_loop`)."""
 from .initial import seated_state
 from .openloop import Trajectory, simulate_open_loop
 from .stepping import StepControl

@@ -10,12 +10,12 @@ import time
 
 import numpy as np
 
-from .constants import PID_HIGH, PID_LOW
+from ..constants import PID_HIGH, PID_LOW
 
 
 def tuning_figures(candidates: int = 25, scenario: str = "paper", seed: int = 0) -> dict:
     """Time `candidates` random gain vectors through TuningProblem.evaluate and two through validate."""
-    from .tuning_problem import TuningProblem
+    from ..tuning.problem import TuningProblem
 
     rng = np.random.default_rng(seed)
     points = np.asarray(PID_LOW) + (np.asarray(PID_HIGH) - np.asarray(PID_LOW)) * rng.random((candidates + 2, 3))

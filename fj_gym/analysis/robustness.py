@@ -18,9 +18,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .backstepping import ControllerGains
-from .closed_loop import ClosedLoopTrajectory, simulate_closed_loop
-from .scenario import Reference, Scenario, inverse_dynamics, reference
+from ..control.backstepping import ControllerGains
+from ..sim.closed_loop import ClosedLoopTrajectory, simulate_closed_loop
+from ..task.scenario import Reference, Scenario, inverse_dynamics, reference
 
 
 @dataclass(frozen=True)

@@ -25,10 +25,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .backstepping import ControllerGains
-from .episode import evaluate_many
-from .metrics import DIVERGED_COST
-from .scenario import Scenario, make_scenario
+from ..control.backstepping import ControllerGains
+from ..task.episode import evaluate_many
+from ..task.metrics import DIVERGED_COST
+from ..task.scenario import Scenario, make_scenario
 
 TERMS = ("P", "I", "D")
 #: Positive box edges of Kp, Ki, Kd (the paper's box, SPEC §3.3).

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.backstepping import ControllerGains
+from ..sim.closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
+                               simulate_closed_loop, trajectory)
 from ..sim.stepping import StepControl
-from .backstepping import ControllerGains
-from .closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
-                          simulate_closed_loop, trajectory)
 from .metrics import CostWeights, EpisodeMetrics, electrical_energy, envelope_settling_time, torque_ripple
 from .scenario import Scenario, reference
 

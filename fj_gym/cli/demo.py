@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.modal import modal_table
+from ..constants import DEMO_IMPACT, DEMO_POSE, DEMO_VOLTAGE_STEP, N_JOINTS, PAPER_GAINS
+from ..presets import paper_arm
+from ..sim import seated_state, simulate_open_loop
 from . import perf
-from .constants import DEMO_IMPACT, DEMO_POSE, DEMO_VOLTAGE_STEP, N_JOINTS, PAPER_GAINS
-from .model import paper_arm
-from .modal import modal_table
-from .sim import seated_state, simulate_open_loop
-from .cli_args import OneLineArgumentParser, finite_positive
+from .args import OneLineArgumentParser, finite_positive
 
 
 def _plot(traj, path: Path) -> None:
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
 def _closed_loop_task() -> None:
     import gymnasium as gym
 
-    from .envs import ENV_ID
+    from ..envs import ENV_ID
 
     env = gym.make(ENV_ID)  # the built-in default scenario, `paper`
     print(f"{ENV_ID}, scenario `paper` (tuning mode: one step = one 5 s closed-loop episode):")

@@ -241,7 +241,7 @@ class Scenario:
 
         overrides: any further `paper_arm` keyword (ArmModel field or damping_ratio).
         """
-        from ..model import paper_arm
+        from ..presets import paper_arm
 
         for name in ("clearance_mm", "payload_kg"):
             if name in overrides:
@@ -256,7 +256,7 @@ class Scenario:
         """The controller's nominal model: the same links (masses, COMs, inertias),
         rigid and clearance-free (c = 0 in every joint), carrying
         nominal_payload_kg, not the plant's payload."""
-        from ..model import paper_arm
+        from ..presets import paper_arm
 
         for name in ("clearance_mm", "payload_kg"):
             if name in overrides:

@@ -12,7 +12,7 @@ paper      (10, 23, 25)          the source paper's tuned [Kp, Ki, Kd], shared b
                                  six joints
 =========  ====================  ======================================================
 
-``pid_gains`` is what ``fj_gym.control.episode.run_scenario`` / ``evaluate``
+``pid_gains`` is what ``fj_gym.task.episode.run_scenario`` / ``evaluate``
 take: None runs without the PID loop; a (3,) array is shared by the joints.
 Zero gains with the loop on give the same trajectory as None (u_PID = 0).
 

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from .constants import DEMO_IMPACT, DEMO_POSE, DEMO_VOLTAGE_STEP, PAPER_GAINS
+from ..constants import DEMO_IMPACT, DEMO_POSE, DEMO_VOLTAGE_STEP, PAPER_GAINS
 
 EPISODE_S = 5.0
 NAIVE_WINDOW_S = 0.004
@@ -30,15 +30,15 @@ CONTROL_PERIOD_S = 1e-3  # simulate_open_loop's default; the episode is a whole 
 
 
 def _scenario_voltage(arm):
-    from .sim import seated_state
+    from ..sim import seated_state
 
     _, _, hold_voltage, _ = seated_state(arm, DEMO_POSE)
     return hold_voltage + DEMO_VOLTAGE_STEP
 
 
 def measure_compiled(duration: float = EPISODE_S) -> dict:
-    from .model import paper_arm
-    from .sim import StepControl, simulate_open_loop
+    from ..presets import paper_arm
+    from ..sim import StepControl, simulate_open_loop
 
     arm = paper_arm()
     voltage = _scenario_voltage(arm)
@@ -71,8 +71,8 @@ def measure_closed_loop(repeats: int = 3) -> dict:
     process (CPU) time of the whole `run_scenario` call; CPU time is the
     figure to compare on a shared machine.
     """
-    from .control.episode import run_scenario
-    from .control.scenario import make_scenario
+    from ..task.episode import run_scenario
+    from ..task.scenario import make_scenario
     from .perf_profile import controller_microseconds
 
     scenario = make_scenario("paper")
@@ -100,8 +100,8 @@ def measure_closed_loop(repeats: int = 3) -> dict:
 
 def measure_naive(window: float = NAIVE_WINDOW_S) -> dict:
     """Run in a subprocess with NUMBA_DISABLE_JIT=1."""
-    from .model import paper_arm
-    from .reference.radau import simulate_radau
+    from ..presets import paper_arm
+    from ..reference.radau import simulate_radau
 
     arm = paper_arm()
     voltage = _scenario_voltage(arm)
@@ -113,15 +113,15 @@ def measure_naive(window: float = NAIVE_WINDOW_S) -> dict:
 
 def _naive_in_subprocess(window: float) -> dict:
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    code = f"import json; from fj_gym.perf import measure_naive; print(json.dumps(measure_naive({window!r})))"
+    code = f"import json; from fj_gym.cli.perf import measure_naive; print(json.dumps(measure_naive({window!r})))"
     output = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True)
     return json.loads(output.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:
     """Run the CLI; 0 on success, 2 (one line on stderr) on a bad argument or configuration."""
-    from .cli_args import OneLineArgumentParser, finite_positive, output_path
-    from .sim.stepping import whole_multiple
+    from ..sim.stepping import whole_multiple
+    from .args import OneLineArgumentParser, finite_positive, output_path
 
     parser = OneLineArgumentParser(prog="fj-perf", description="Simulator speed on one core.")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -210,10 +210,10 @@ def _measure(args) -> dict:
 
 
 def _profile() -> dict:
-    from .dynamics.arm_system import make_arm_system
-    from .model import paper_arm
+    from ..dynamics.arm_system import make_arm_system
+    from ..presets import paper_arm
+    from ..sim import seated_state
     from .perf_profile import profile_components
-    from .sim import seated_state
 
     arm = paper_arm()
     system = make_arm_system(arm)

@@ -1,7 +1,7 @@
 """`TuningProblem`: the one path every tuner scores gains through (the vector env).
 
 A gain vector's **training cost** is its mean J over the K draws of the fixed
-training scenario set (`fj_gym.control.scenario_sets`, K = 8 by default); its
+training scenario set (`fj_gym.task.scenario_sets`, K = 8 by default); its
 **validated cost**, the figure every comparison reports, is its mean J over the
 disjoint held-out validation set (128 draws), with the standard error, from
 `validate(X)`. Both sets are the same for every tuner, seed and process.
@@ -27,8 +27,8 @@ import numpy as np
 from optimizers.problem import FunctionProblem
 from optimizers.validation import as_batch
 
-from .control.scenario_sets import set_size
-from .envs import ENV_ID
+from ..envs import ENV_ID
+from ..task.scenario_sets import set_size
 
 #: Most episodes simulated in one vector-env call (each holds ~2.5 MB of output buffers on `paper`).
 EPISODES_PER_CALL = 200

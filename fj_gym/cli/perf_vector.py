@@ -11,8 +11,8 @@ import gymnasium as gym
 import numba
 import numpy as np
 
-from .envs import ENV_ID
-from .envs.flex_joint_clearance import GAIN_HIGH, GAIN_LOW
+from ..envs import ENV_ID
+from ..envs.flex_joint_clearance import GAIN_HIGH, GAIN_LOW
 
 
 def population(size: int, seed: int = 0) -> np.ndarray:

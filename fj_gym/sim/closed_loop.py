@@ -17,12 +17,12 @@ import numba
 import numpy as np
 from numba import njit, prange, typed
 
+from ..control.backstepping import ControllerGains, controller_step, initial_controller_state, make_nominal_model
 from ..dynamics.arm_system import (VOLTAGE_INPUT, drive_links, make_arm_system, normal_forces_into, spring_torque,
                                    tool_position)
 from ..integrators.genalpha import make_newton_cache, advance, initial_acceleration
-from ..sim.initial import seated_state
-from ..sim.stepping import StepControl, positive_period, whole_multiple
-from .backstepping import ControllerGains, controller_step, initial_controller_state, make_nominal_model
+from .initial import seated_state
+from .stepping import StepControl, positive_period, whole_multiple
 
 DIVERGENCE_LIMIT_RAD = 1.0  # |q − x_d| beyond this ends the episode as diverged
 BARRIER_BREACH_TICKS = 100  # a barrier violated this many ticks in a row is unrecoverable

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .constants import PAPER_GAINS
+from ..constants import PAPER_GAINS
 
 
 def _parse_gains(text: str) -> np.ndarray:
@@ -76,7 +76,7 @@ def _plot_suffixes() -> set:
 
 def _run(scenario, gains, plot_path):
     """(result dict, metrics, trajectory, wall [s]) of the scored run, plus the plot if asked for."""
-    from .control.episode import evaluate, run_scenario
+    from ..task.episode import evaluate, run_scenario
 
     started = time.perf_counter()
     metrics, traj = evaluate(scenario, gains)
@@ -96,8 +96,8 @@ def _run(scenario, gains, plot_path):
 
 def main(argv=None) -> int:
     """Run the CLI; 0 on success, 2 (one line on stderr) on a bad argument or configuration."""
-    from .cli_args import OneLineArgumentParser, output_path
-    from .control.scenario import SCENARIOS, make_scenario
+    from ..task.scenario import SCENARIOS, make_scenario
+    from .args import OneLineArgumentParser, output_path
 
     parser = OneLineArgumentParser(prog="fj-sim", description="One scored closed-loop run.")
     parser.add_argument("--scenario", default="paper", help=f"one of {sorted(SCENARIOS)}")

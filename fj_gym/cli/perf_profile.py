@@ -6,10 +6,10 @@ import time
 import numpy as np
 from numba import njit
 
-from .integrators.genalpha import factor_newton, make_newton_cache, solve_newton
-from .integrators.interface import borrowed, system_commit, system_iteration_matrix, system_residual
-from .control.backstepping import controller_step
-from .dynamics.arm_system import drive_links
+from ..control.backstepping import controller_step
+from ..dynamics.arm_system import drive_links
+from ..integrators.genalpha import factor_newton, make_newton_cache, solve_newton
+from ..integrators.interface import borrowed, system_commit, system_iteration_matrix, system_residual
 
 
 @njit(cache=True)
@@ -87,8 +87,8 @@ def profile_components(system, x, v, repeats: int = 20000) -> dict:
 
 def controller_microseconds(repeats: int = 5000) -> float:
     """µs per call of one backstepping + PID control tick at a typical state."""
-    from .control.backstepping import ControllerGains, initial_controller_state, make_nominal_model
-    from .control.scenario import make_scenario, reference
+    from ..control.backstepping import ControllerGains, initial_controller_state, make_nominal_model
+    from ..task.scenario import make_scenario, reference
 
     scenario = make_scenario("paper")
     ref = reference(scenario)

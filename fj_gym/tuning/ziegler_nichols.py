@@ -102,7 +102,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from optimizers.validation import as_bounds, one_of, positive_float, positive_int
 
-from .references import PID_BOUNDS
+from ..task.reference_points import PID_BOUNDS
 
 N_JOINTS = 6
 
@@ -253,8 +253,8 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
     progress : callable or None
         Called as ``progress(joint, trial)`` after every run of the search.
     """
-    from fj_gym.control.episode import DEFAULT_GAINS, DEFAULT_STEP, run_scenario, torque_error
-    from fj_gym.control.scenario import Scenario, make_scenario
+    from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, run_scenario, torque_error
+    from ..task.scenario import Scenario, make_scenario
 
     started = time.perf_counter()
     if isinstance(scenario, str):

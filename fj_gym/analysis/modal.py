@@ -19,7 +19,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.optimize import least_squares
 
-from .dynamics.rigid import rigid_gravity, rigid_mass_matrix
+from ..dynamics.rigid import rigid_gravity, rigid_mass_matrix
 
 PAPER_TABLE2_HZ = np.array([1.95, 1.95, 8.61, 32.39, 54.77, 81.41])
 

@@ -11,7 +11,8 @@ budgets, and compares the plan's wall time with the time spent inside
 The two budgets separate a fixed cost per plan and per cell (pool start,
 worker imports, problem and tuner construction, JSON append + fsync) from a
 cost per evaluation (tuner ask/tell, adapter bookkeeping); the fit is then
-extrapolated to the real problem's ~0.8 s per evaluation (plans.py). With
+extrapolated to the real problem's measured costs (`plans.EVALUATION_WALL_S`,
+`plans.VALIDATION_DRAW_WALL_S`). With
 ``--problem-construction`` it also times one `fj_gym.TuningProblem`
 construction on `paper` (no simulation), a per-cell cost the toy lacks.
 
@@ -28,8 +29,7 @@ import numpy as np
 from fj_gym.bench import plans, runner
 from fj_gym.bench.storage import RUNS_FILE, read_runs
 
-SECONDS_PER_EVALUATION_REAL = 0.8  # the plans' assumption (fj_gym/bench/plans.py): K = 8 training draws
-SECONDS_PER_VALIDATED_POINT_REAL = 6.4  # V = 64 held-out draws
+SECONDS_PER_EVALUATION_REAL = plans.EVALUATION_WALL_S  # K = 8 training draws, one of two workers
 
 
 def measure(budget: int, seeds: int, tuners) -> dict:
@@ -76,13 +76,13 @@ def main() -> None:
         print(f"TuningProblem construction on paper: {construction:.2f} s per cell")
     for name in ("quick", "paper"):
         plan = plans.PLANS[name]
-        budget, cells = plan.budgets[0], 8 * len(plan.seeds)  # 8 tuners, as in the plans' estimates
+        budget, cells = plan.budgets[0], plans.ESTIMATE_TUNERS * len(plan.seeds)
         evaluations = cells * budget
-        inside = (SECONDS_PER_EVALUATION_REAL * evaluations
-                  + SECONDS_PER_VALIDATED_POINT_REAL * cells * len(plans.checkpoints(budget)))
+        point_s = (plan.validation_size or plans.DEFAULT_VALIDATION_SIZE) * plans.VALIDATION_DRAW_WALL_S
+        inside = SECONDS_PER_EVALUATION_REAL * evaluations + point_s * cells * len(plans.checkpoints(budget))
         added = per_plan + (per_cell + construction) * cells + per_evaluation * evaluations
         print(f"extrapolated to plan {name} ({cells} cells at budget {budget}, {SECONDS_PER_EVALUATION_REAL} s per "
-              f"evaluation, {SECONDS_PER_VALIDATED_POINT_REAL} s per validated point): "
+              f"evaluation, {point_s:.1f} s per validated point): "
               f"{added:.1f} s over {inside:.0f} s = {100 * added / inside:.2f}%")
 
 

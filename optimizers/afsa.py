@@ -91,6 +91,7 @@ import numpy as np
 
 from . import afsa_behaviours as fish
 from .interfaces import AskTellTuner
+from .points import point_key
 from .registry import register
 from .validation import one_of, positive_float, positive_int
 
@@ -226,14 +227,14 @@ class ArtificialFishSwarm(AskTellTuner):
         Points are in the fish's coordinates; ``_problem_point`` maps each to the point asked.
         """
         asked = [self._problem_point(p) for p in points]
-        keys = [_key(p) for p in asked]
+        keys = [point_key(p) for p in asked]
         unknown: dict[bytes, np.ndarray] = {}
         for key, point in zip(keys, asked):
             if key not in self._known and key not in unknown:
                 unknown[key] = point
         while padding and unknown and len(unknown) % self.pad_multiple:
             point = self._problem_point(padding.popleft())
-            key = _key(point)
+            key = point_key(point)
             if key not in self._known and key not in unknown:
                 unknown[key] = point
         if unknown:
@@ -313,7 +314,3 @@ def _finish(program, cost: float) -> fish.Outcome:
     except StopIteration as done:
         return done.value
     raise RuntimeError("a fish program asked for more after its move")
-
-
-def _key(point: np.ndarray) -> bytes:
-    return np.ascontiguousarray(np.asarray(point, dtype=float) + 0.0).tobytes()

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .points import BestSoFar, point_keys
 from .validation import as_batch, as_bounds, as_budget, as_seed, sanitize_costs
 
 
@@ -81,8 +82,7 @@ class AskTellTuner(ABC):
         self.rng = np.random.default_rng(self.seed)
         self._pending: np.ndarray | None = None
         self._told_points: set[bytes] = set()
-        self._best_x: np.ndarray | None = None
-        self._best_cost = np.inf
+        self._best = BestSoFar()
         self._worst_finite_cost: float | None = None
         self._truncated_at: int | None = None
 
@@ -135,8 +135,8 @@ class AskTellTuner(ABC):
     @property
     def result(self) -> TunerResult:
         """Best point told so far (a copy), its cost, and the number of costs told."""
-        best_x = None if self._best_x is None else self._best_x.copy()
-        return TunerResult(best_x=best_x, best_cost=float(self._best_cost), evaluations=len(self._told_points))
+        best_x = None if self._best.x is None else self._best.x.copy()
+        return TunerResult(best_x=best_x, best_cost=self._best.cost, evaluations=len(self._told_points))
 
     def close(self) -> None:
         """Release resources (threads, studies). Safe to call more than once."""
@@ -174,14 +174,10 @@ class AskTellTuner(ABC):
     def _record(self, X: np.ndarray, costs: np.ndarray) -> None:
         if X.shape[0] == 0:
             return
-        # +0.0 turns -0.0 into 0.0: the same point, the same key (as in FunctionProblem).
-        self._told_points.update(row.tobytes() for row in np.ascontiguousarray(X + 0.0))
+        self._told_points.update(point_keys(X))
         finite = costs[np.isfinite(costs)]
         if finite.size:
             worst = float(finite.max())
             if self._worst_finite_cost is None or worst > self._worst_finite_cost:
                 self._worst_finite_cost = worst
-        best_row = int(np.argmin(costs))
-        if self._best_x is None or costs[best_row] < self._best_cost:
-            self._best_cost = float(costs[best_row])
-            self._best_x = X[best_row].copy()
+        self._best.offer_batch(X, costs)

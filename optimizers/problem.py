@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from .points import BestSoFar, point_keys
 from .validation import as_batch, as_bounds, as_budget, sanitize_costs
 
 
@@ -97,10 +98,19 @@ class FunctionProblem:
         self.budget = as_budget(budget)
         self.evaluations = 0
         self.failed_evaluations = 0
-        self.best_x: np.ndarray | None = None
-        self.best_cost = np.inf
+        self._best = BestSoFar()
         self.history: list[tuple[int, float]] = []
         self._cache: dict[bytes, tuple[float, str | None]] = {}
+
+    @property
+    def best_x(self) -> np.ndarray | None:
+        """The lowest-cost point charged so far (None before the first)."""
+        return self._best.x
+
+    @property
+    def best_cost(self) -> float:
+        """Its cost (+inf before the first)."""
+        return self._best.cost
 
     @property
     def remaining(self) -> int:
@@ -112,7 +122,7 @@ class FunctionProblem:
         X = as_batch(X, self.dim)
         mask = np.zeros(X.shape[0], dtype=bool)
         seen: set[bytes] = set()
-        for row, key in enumerate(_keys(X)):
+        for row, key in enumerate(point_keys(X)):
             if key not in self._cache and key not in seen:
                 mask[row] = True
                 seen.add(key)
@@ -130,7 +140,7 @@ class FunctionProblem:
         outside = ~np.all((X >= self.bounds[:, 0]) & (X <= self.bounds[:, 1]), axis=1)
         if np.any(outside):
             raise ValueError(f"{int(outside.sum())} point(s) lie outside the bounds")
-        keys = _keys(X)
+        keys = point_keys(X)
         new_rows = np.flatnonzero(self.unseen_mask(X))
         if new_rows.size > self.remaining:
             raise BudgetExceededError(
@@ -187,13 +197,5 @@ class FunctionProblem:
         self.evaluations += 1
         if error is not None:
             self.failed_evaluations += 1
-        if self.best_x is None or cost < self.best_cost:
-            self.best_cost = cost
-            self.best_x = x.copy()
+        self._best.offer(x, cost)
         self.history.append((self.evaluations, self.best_cost))
-
-
-def _keys(X: np.ndarray) -> list[bytes]:
-    # +0.0 and -0.0 are the same point; normalise so they share a cache entry.
-    X = np.ascontiguousarray(X + 0.0)
-    return [row.tobytes() for row in X]

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from .interfaces import AskTellTuner
+from .points import point_key
 from .problem import FunctionProblem, Result
 from .registry import make
 
@@ -94,7 +95,7 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
             tuner.tell(batch[:keep], costs)
             new_in_batch = 0
             for row, (cost, info) in enumerate(zip(costs, infos)):
-                key = _point_key(batch[row])
+                key = point_key(batch[row])
                 first_time = key not in evaluated_keys
                 evaluated_keys.add(key)
                 if info.get("cached", False):
@@ -125,11 +126,6 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
         failed_evaluations=len(failures),
         failures=failures,
     )
-
-
-def _point_key(point: np.ndarray) -> bytes:
-    # +0.0 turns -0.0 into 0.0: the same point, the same key (as in FunctionProblem).
-    return np.ascontiguousarray(np.asarray(point, dtype=float) + 0.0).tobytes()
 
 
 def _affordable_rows(problem, batch: np.ndarray, remaining: int) -> int:

@@ -49,7 +49,8 @@ def test_copies_share_no_writable_memory_and_keep_numba_types(scenario):
 def test_a_started_episode_runs_bitwise_like_a_fresh_build_and_leaves_the_template_alone(scenario):
     key = (scenario, DEFAULT_GAINS, DEFAULT_STEP, ())
     start_episode(scenario)
-    template = episode_module._EPISODE_TEMPLATES[key]
+    template = episode_module._EPISODE_TEMPLATES.get(key)
+    assert template is not None
     before = [(path, array.copy()) for path, array in _episode_arrays(template)]
     pid = np.tile([10.0, 23.0, 25.0], (2, 6, 1))
     copied = start_episode(scenario)

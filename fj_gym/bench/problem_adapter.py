@@ -12,6 +12,8 @@ import time
 
 import numpy as np
 
+from optimizers.points import BestSoFar
+
 
 class UnitBoxProblem:
     """Wrap ``problem`` (bounds (d, 2) in gains) so that tuners search [0, 1]^d.
@@ -38,8 +40,7 @@ class UnitBoxProblem:
         self.evaluate_wall_s = 0.0  # wall seconds inside problem.evaluate
         self._incumbents: list[np.ndarray] = []  # [k - 1]: best gains after k charged evaluations
         self._incumbent_costs: list[float] = []
-        self._best_gains: np.ndarray | None = None
-        self._best_cost = np.inf
+        self._best = BestSoFar()  # in gains units
 
     @property
     def budget(self) -> int:
@@ -70,10 +71,9 @@ class UnitBoxProblem:
                 continue
             cost = float(costs[row])
             # NaN never becomes the incumbent; +inf only while nothing better exists.
-            if self._best_gains is None or cost < self._best_cost:
-                self._best_gains, self._best_cost = X[row].copy(), cost
-            self._incumbents.append(self._best_gains)
-            self._incumbent_costs.append(self._best_cost)
+            self._best.offer(X[row], cost)
+            self._incumbents.append(self._best.x)
+            self._incumbent_costs.append(self._best.cost)
         return costs, infos
 
     @property

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from optimizers.points import point_key
+
 from . import plans as registry
 from .problem_adapter import UnitBoxProblem
 from .storage import RunStore, cell_key, read_runs
@@ -199,20 +201,22 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
     incumbents = [unit_problem.incumbent_at(mark) for mark in marks]
     # One validation call for the distinct incumbents: it is not charged, but it is the slow part.
     distinct: dict[bytes, int] = {}
+    points = []
     for gains, _ in incumbents:
-        distinct.setdefault(gains.tobytes(), len(distinct))
-    points = np.array([np.frombuffer(key) for key in distinct])
+        if distinct.setdefault(point_key(gains), len(points)) == len(points):
+            points.append(gains)
+    points = np.array(points)
     started = time.perf_counter()
     validation = problem.validate(points)
     row["validate_wall_s"] = time.perf_counter() - started
     final_gains, final_train_cost = incumbents[-1]
-    final = distinct[final_gains.tobytes()]
+    final = distinct[point_key(final_gains)]
     row.update(**_validated_fields(validation, final), train_best_cost=float(final_train_cost),
                best_gains=final_gains.tolist(),
                best_gains_unit=((final_gains - problem.bounds[:, 0]) / (problem.bounds[:, 1] - problem.bounds[:, 0])).tolist(),
                checkpoint_evals=marks,
-               checkpoint_val_cost=[float(validation.mean[distinct[g.tobytes()]]) for g, _ in incumbents],
-               checkpoint_val_se=[float(validation.se[distinct[g.tobytes()]]) for g, _ in incumbents],
+               checkpoint_val_cost=[float(validation.mean[distinct[point_key(g)]]) for g, _ in incumbents],
+               checkpoint_val_se=[float(validation.se[distinct[point_key(g)]]) for g, _ in incumbents],
                checkpoint_train_cost=[float(c) for _, c in incumbents],
                validation_evaluations=int(getattr(problem, "validation_evaluations", 0)))
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]

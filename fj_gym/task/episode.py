@@ -9,7 +9,6 @@ them at the speed of the batch.
 """
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +17,7 @@ from ..control.backstepping import ControllerGains
 from ..sim.closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
                                simulate_closed_loop, trajectory)
 from ..sim.stepping import StepControl
+from .cache import LRUCache
 from .metrics import CostWeights, EpisodeMetrics, electrical_energy, envelope_settling_time, torque_ripple
 from .scenario import Scenario, reference
 
@@ -45,8 +45,8 @@ class Baseline:
     tracking_window_rms_rad: np.ndarray
 
 
-_BASELINES: OrderedDict = OrderedDict()
-_EPISODE_TEMPLATES: OrderedDict = OrderedDict()
+_BASELINES = LRUCache(BASELINE_CACHE_SIZE)
+_EPISODE_TEMPLATES = LRUCache(EPISODE_TEMPLATE_CACHE_SIZE)
 
 
 def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
@@ -74,11 +74,7 @@ def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, st
     template = _EPISODE_TEMPLATES.get(key)
     if template is None:
         template = _new_episode(scenario, gains, step, plant_overrides)
-        _EPISODE_TEMPLATES[key] = template
-        while len(_EPISODE_TEMPLATES) > EPISODE_TEMPLATE_CACHE_SIZE:
-            _EPISODE_TEMPLATES.popitem(last=False)
-    else:
-        _EPISODE_TEMPLATES.move_to_end(key)
+        _EPISODE_TEMPLATES.put(key, template)
     return template.copy()
 
 
@@ -124,16 +120,10 @@ def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_GAINS, step: S
         for index, key in enumerate(missing):
             untuned, ideal = trajectory(episodes[2 * index]), trajectory(episodes[2 * index + 1])
             computed[key] = _baseline_from(key[0], untuned, ideal)
-    out = []
-    for key in keys:  # read every answer before the cache evicts anything
-        if key in computed:
-            out.append(computed[key])
-        else:
-            _BASELINES.move_to_end(key)
-            out.append(_BASELINES[key])
-    _BASELINES.update(computed)
-    while len(_BASELINES) > BASELINE_CACHE_SIZE:
-        _BASELINES.popitem(last=False)
+    # every answer is read before the new ones go in and the cache forgets anything
+    out = [computed[key] if key in computed else _BASELINES.get(key) for key in keys]
+    for key, value in computed.items():
+        _BASELINES.put(key, value)
     return out
 
 

@@ -54,6 +54,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cache import LRUCache
+
 N_JOINTS = 6
 _ZERO3 = np.zeros(3)
 
@@ -365,18 +367,17 @@ _REFERENCE_FIELDS = ("duration_s", "control_period_s", "q0", "amplitudes_rad", "
 
 
 REFERENCE_CACHE_SIZE = 32
-_REFERENCES: dict = {}
+_REFERENCES = LRUCache(REFERENCE_CACHE_SIZE)
 
 
 def reference(scenario: Scenario) -> Reference:
-    """Sample x_d, its derivatives and τ_pre at every control tick (cached per trajectory, oldest out)."""
+    """Sample x_d, its derivatives and τ_pre at every control tick (cached per trajectory)."""
     key = tuple(getattr(scenario, name).tobytes() if isinstance(getattr(scenario, name), np.ndarray)
                 else getattr(scenario, name) for name in _REFERENCE_FIELDS)
     cached = _REFERENCES.get(key)
     if cached is None:
-        cached = _REFERENCES[key] = _sample_reference(scenario)
-        if len(_REFERENCES) > REFERENCE_CACHE_SIZE:
-            _REFERENCES.pop(next(iter(_REFERENCES)))
+        cached = _sample_reference(scenario)
+        _REFERENCES.put(key, cached)
     return cached
 
 

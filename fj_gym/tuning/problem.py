@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
+from optimizers.points import point_keys
 from optimizers.problem import FunctionProblem
 from optimizers.validation import as_batch
 
@@ -125,7 +126,7 @@ class TuningProblem(FunctionProblem):
 
     def evaluate(self, X):
         costs, infos = super().evaluate(X)
-        for row, key in enumerate(_point_keys(as_batch(X, self.dim))):
+        for row, key in enumerate(point_keys(as_batch(X, self.dim))):
             infos[row].update(self._env_infos.get(key, {}))
         return costs, infos
 
@@ -140,7 +141,7 @@ class TuningProblem(FunctionProblem):
         outside = ~np.all((X >= self.bounds[:, 0]) & (X <= self.bounds[:, 1]), axis=1)
         if np.any(outside):
             raise ValueError(f"X: {int(outside.sum())} point(s) lie outside the bounds")
-        keys = _point_keys(X)
+        keys = point_keys(X)
         new = [row for row, key in enumerate(keys) if key not in self._validated and key not in keys[:row]]
         if new:
             costs, infos = self._run_draws(X[new], "validation", self.validation_size)
@@ -197,14 +198,9 @@ class TuningProblem(FunctionProblem):
 
     def _simulate(self, X: np.ndarray) -> np.ndarray:
         costs, infos = self._run_draws(X, self.scenario_set, self.train_size)
-        for key, info in zip(_point_keys(X), infos):
+        for key, info in zip(point_keys(X), infos):
             self._env_infos[key] = info
         return costs.mean(axis=1)
-
-
-def _point_keys(X: np.ndarray) -> list[bytes]:
-    # The same key as FunctionProblem's cache: +0.0 makes −0.0 and 0.0 one point.
-    return [row.tobytes() for row in np.ascontiguousarray(X + 0.0)]
 
 
 def average_infos(episodes: list, draw_costs: np.ndarray) -> dict:

@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from .points import BestSoFar, point_keys
-from .validation import as_batch, as_bounds, as_budget, sanitize_costs
+from .validation import as_batch, as_bounds, as_budget, as_points_in_box, sanitize_costs
 
 
 class BudgetExceededError(RuntimeError):
@@ -134,12 +134,7 @@ class FunctionProblem:
         Each info has ``cached`` (answered from the cache, not charged),
         ``failed`` (objective raised for this point) and ``error`` (text or None).
         """
-        X = as_batch(X, self.dim)
-        if not np.all(np.isfinite(X)):
-            raise ValueError("points must be finite")
-        outside = ~np.all((X >= self.bounds[:, 0]) & (X <= self.bounds[:, 1]), axis=1)
-        if np.any(outside):
-            raise ValueError(f"{int(outside.sum())} point(s) lie outside the bounds")
+        X = as_points_in_box(X, self.bounds)
         keys = point_keys(X)
         new_rows = np.flatnonzero(self.unseen_mask(X))
         if new_rows.size > self.remaining:

@@ -130,6 +130,17 @@ def as_batch(points, dim: int) -> np.ndarray:
     return array
 
 
+def as_points_in_box(points, bounds: np.ndarray) -> np.ndarray:
+    """`as_batch` of ``points`` for a (d, 2) box, each finite and inside it; ValueError otherwise."""
+    array = as_batch(points, bounds.shape[0])
+    if not np.all(np.isfinite(array)):
+        raise ValueError("points must be finite")
+    outside = ~np.all((array >= bounds[:, 0]) & (array <= bounds[:, 1]), axis=1)
+    if np.any(outside):
+        raise ValueError(f"{int(outside.sum())} point(s) lie outside the bounds")
+    return array
+
+
 def sanitize_costs(costs, n: int, name: str = "costs") -> np.ndarray:
     """Return ``costs`` as a float array of shape (n,) with NaN replaced by +inf.
 

@@ -11,7 +11,7 @@ from ..task.metrics import CostWeights, EpisodeMetrics
 from ..task.scenario_sets import check_set_name, scenario_set
 from ..task.scenario_sets import set_size as set_size_of
 from . import features
-from .options import apply_options, check_derived, check_options, resolve_scenario
+from .options import apply_options, check_derived, check_options, numeric_array, resolve_scenario
 from .render import draw, to_rgb
 
 #: The paper's search box for [Kp, Ki, Kd] (SPEC §3.3).
@@ -264,15 +264,7 @@ class FlexJointClearanceEnv(gym.Env):
     # ------------------------------------------------------- action handling
     def check_action(self, action) -> tuple[np.ndarray, bool]:
         """(gains in the box (gain_dim,) [-], clipped?) from an action; ValueError on bad input."""
-        try:
-            array = np.asarray(action)
-        except (TypeError, ValueError):  # ragged nested lists
-            raise ValueError(f"action must be {self.gain_dim} numbers, got {action!r}") from None
-        if array.dtype.kind not in "iuf":
-            raise ValueError(f"action must be a real numeric array, got dtype {array.dtype}")
-        if array.shape != (self.gain_dim,):
-            raise ValueError(f"action must have shape ({self.gain_dim},), got {array.shape}")
-        array = array.astype(np.float64)
+        array = numeric_array(action, "action", (self.gain_dim,))
         if not np.all(np.isfinite(array)):
             raise ValueError(f"action must be finite, got {array.tolist()}")
         if self.normalize_actions:

@@ -25,6 +25,20 @@ OPTION_KEYS = ("clearance_mm", "payload_kg", "impact_time_s", "impact_peak_N", "
                "impact_direction", "friction_scale", "randomize")
 
 
+def numeric_array(value, name: str, shape: tuple) -> np.ndarray:
+    """``value`` as a float64 array of ``shape``; ValueError naming ``name`` for ragged, non-numeric
+    or misshapen input."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ValueError(f"{name} must have shape {shape}, got {value!r}") from None
+    if array.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be a real numeric array, got dtype {array.dtype}")
+    if array.shape != tuple(shape):
+        raise ValueError(f"{name} must have shape {tuple(shape)}, got {array.shape}")
+    return array.astype(np.float64)
+
+
 def _in_limits(key: str, value: np.ndarray, scenario: Scenario, label: str | None = None) -> None:
     """ValueError led by `label` (default: the key) when `value` leaves the key's range."""
     label = label or key

@@ -8,6 +8,7 @@ from gymnasium.vector.utils import batch_space
 from ..sim.closed_loop import run_episodes
 from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines
 from .flex_joint_clearance import FlexJointClearanceEnv
+from .options import numeric_array
 
 
 class FlexJointClearanceVectorEnv(VectorEnv):
@@ -68,14 +69,7 @@ class FlexJointClearanceVectorEnv(VectorEnv):
         return self._observations.copy(), infos
 
     def step(self, actions):
-        try:
-            actions = np.asarray(actions)
-        except (TypeError, ValueError):  # ragged nested lists
-            raise ValueError(f"actions must have shape {self.action_space.shape}, got {actions!r}") from None
-        if actions.dtype.kind not in "iuf":
-            raise ValueError(f"actions must be a real numeric array, got dtype {actions.dtype}")
-        if actions.shape != self.action_space.shape:
-            raise ValueError(f"actions must have shape {self.action_space.shape}, got {actions.shape}")
+        actions = numeric_array(actions, "actions", self.action_space.shape)
         resetting = np.flatnonzero(self._autoreset)
         stepping = np.flatnonzero(~self._autoreset)
         checked = {i: self.envs[i].check_action(actions[i]) for i in stepping}  # all or nothing

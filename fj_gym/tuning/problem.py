@@ -26,7 +26,7 @@ import numpy as np
 
 from optimizers.points import point_keys
 from optimizers.problem import FunctionProblem
-from optimizers.validation import as_batch
+from optimizers.validation import as_batch, as_points_in_box
 
 from ..envs import ENV_ID
 from ..task.scenario_sets import set_size
@@ -135,12 +135,7 @@ class TuningProblem(FunctionProblem):
 
         X: (n, d) or (d,) gains inside the bounds. Repeated points are answered from a cache.
         """
-        X = as_batch(X, self.dim)
-        if not np.all(np.isfinite(X)):
-            raise ValueError("X: points must be finite")
-        outside = ~np.all((X >= self.bounds[:, 0]) & (X <= self.bounds[:, 1]), axis=1)
-        if np.any(outside):
-            raise ValueError(f"X: {int(outside.sum())} point(s) lie outside the bounds")
+        X = as_points_in_box(X, self.bounds)
         keys = point_keys(X)
         new = [row for row, key in enumerate(keys) if key not in self._validated and key not in keys[:row]]
         if new:

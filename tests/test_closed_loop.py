@@ -89,3 +89,16 @@ def test_fj_sim_json_contract(capsys):
         assert key in result
     assert len(result["ripple_Nm"]) == 6 and len(result["settling_s"]) == 6
     assert np.isfinite(result["cost"]) and result["diverged"] is False
+
+
+def test_every_controller_setting_has_a_named_place_in_the_compiled_array():
+    from dataclasses import fields
+
+    from fj_gym.control import backstepping
+
+    assert sorted(backstepping.GAIN_LAYOUT) == sorted(f.name for f in fields(backstepping.ControllerGains))
+    gains = backstepping.ControllerGains(c1=3.5, kappa_d=1e-4, pid_form="raw", adapt=False)
+    array = gains.array()
+    assert array[backstepping.GAIN_C1] == 3.5 and array[backstepping.GAIN_KAPPA_D] == 1e-4
+    assert array[backstepping.GAIN_PID_FORM] == backstepping.PID_FORMS.index("raw")
+    assert array[backstepping.GAIN_ADAPT] == 0.0

@@ -142,11 +142,20 @@ class ControllerGains:
                 raise ValueError(f"ControllerGains.{name} must be finite and >= 0 (got {value!r})")
 
     def array(self) -> np.ndarray:
-        return np.array([self.c1, self.c2, self.c3, self.b1, self.b2, self.gamma1, self.gamma2, self.sigma1,
-                         self.sigma2, self.rbf_width, self.v_ref, self.filter_tau, self.pid_scale, self.pid_limit,
-                         1.0 if self.adapt else 0.0, self.a_ref, float(PID_FORMS.index(self.pid_form)),
-                         float(PID_REFERENCES.index(self.pid_reference)), self.kappa_p, self.kappa_i,
-                         self.kappa_d])
+        """The flat float64 array the compiled controller reads, in `GAIN_LAYOUT` order (adapt as 1/0,
+        pid_form and pid_reference as their index in `PID_FORMS` and `PID_REFERENCES`)."""
+        coded = {"adapt": 1.0 if self.adapt else 0.0, "pid_form": float(PID_FORMS.index(self.pid_form)),
+                 "pid_reference": float(PID_REFERENCES.index(self.pid_reference))}
+        return np.array([coded[name] if name in coded else float(getattr(self, name)) for name in GAIN_LAYOUT])
+
+
+#: Fields of `ControllerGains.array`, in order; the compiled controller reads them by these indices.
+GAIN_LAYOUT = ("c1", "c2", "c3", "b1", "b2", "gamma1", "gamma2", "sigma1", "sigma2", "rbf_width", "v_ref",
+               "filter_tau", "pid_scale", "pid_limit", "adapt", "a_ref", "pid_form", "pid_reference",
+               "kappa_p", "kappa_i", "kappa_d")
+(GAIN_C1, GAIN_C2, GAIN_C3, GAIN_B1, GAIN_B2, GAIN_GAMMA1, GAIN_GAMMA2, GAIN_SIGMA1, GAIN_SIGMA2, GAIN_RBF_WIDTH,
+ GAIN_V_REF, GAIN_FILTER_TAU, GAIN_PID_SCALE, GAIN_PID_LIMIT, GAIN_ADAPT, GAIN_A_REF, GAIN_PID_FORM,
+ GAIN_PID_REFERENCE, GAIN_KAPPA_P, GAIN_KAPPA_I, GAIN_KAPPA_D) = range(len(GAIN_LAYOUT))
 
 
 NominalModel = namedtuple("NominalModel", ["chain", "workspace", "gravity", "motor_inertia", "motor_viscous",
@@ -259,12 +268,13 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
                     tau_pre, pid_on, voltage, diagnostics):
     """One control tick. Writes the voltage command (6,) [V] and diagnostics
     (z1 norm, z2 norm, z3 norm, V, ‖Ŵ1‖, ‖Ŵ2‖, barrier flag) and updates `state`."""
-    c1, c2, c3, b1, b2 = gains[0], gains[1], gains[2], gains[3], gains[4]
-    gamma1, gamma2, sigma1, sigma2 = gains[5], gains[6], gains[7], gains[8]
-    width, v_ref, tau_f, kappa, u_max, adapt = gains[9], gains[10], gains[11], gains[12], gains[13], gains[14]
-    a_ref = gains[15]
-    scaled_form, reference_demand = gains[16] > 0.5, gains[17] > 0.5
-    kappa_p, kappa_i, kappa_d = gains[18], gains[19], gains[20]
+    c1, c2, c3, b1, b2 = gains[GAIN_C1], gains[GAIN_C2], gains[GAIN_C3], gains[GAIN_B1], gains[GAIN_B2]
+    gamma1, gamma2 = gains[GAIN_GAMMA1], gains[GAIN_GAMMA2]
+    sigma1, sigma2 = gains[GAIN_SIGMA1], gains[GAIN_SIGMA2]
+    width, v_ref, a_ref = gains[GAIN_RBF_WIDTH], gains[GAIN_V_REF], gains[GAIN_A_REF]
+    tau_f, kappa, u_max, adapt = gains[GAIN_FILTER_TAU], gains[GAIN_PID_SCALE], gains[GAIN_PID_LIMIT], gains[GAIN_ADAPT]
+    scaled_form, reference_demand = gains[GAIN_PID_FORM] > 0.5, gains[GAIN_PID_REFERENCE] > 0.5
+    kappa_p, kappa_i, kappa_d = gains[GAIN_KAPPA_P], gains[GAIN_KAPPA_I], gains[GAIN_KAPPA_D]
     z1 = q - xd
     a1 = -c1 * z1 + xd_dot
     z2 = qd - a1

@@ -8,7 +8,7 @@ from numba import njit
 
 from ..control.backstepping import controller_step
 from ..dynamics.arm_system import drive_links
-from ..integrators.genalpha import factor_newton, make_newton_cache, solve_newton
+from ..integrators.genalpha import WORK_SOLVE, factor_newton, make_newton_cache, solve_newton
 from ..integrators.interface import borrowed, system_commit, system_iteration_matrix, system_residual
 
 
@@ -46,7 +46,7 @@ def _time_solve(matrix, links, repeats):
     rhs = np.ones(n)
     out = np.empty(n)
     for _ in range(repeats):
-        solve_newton(lu, pivots, order, profile, drive, rhs, out, work[1])
+        solve_newton(lu, pivots, order, profile, drive, rhs, out, work[WORK_SOLVE])
     return out[0]
 
 

@@ -30,6 +30,13 @@ from .interface import borrowed, system_commit, system_iteration_matrix, system_
 from .linalg import N_DRIVE_FACTORS, drive_factor, drive_solve, lu_factor, lu_solve, make_profile
 
 Coefficients = namedtuple("Coefficients", ["alpha_m", "alpha_f", "beta", "gamma", "name"])
+#: Newton storage kept by the caller across steps (`make_newton_cache`).
+NewtonCache = namedtuple("NewtonCache", ["lu", "pivots", "order", "profile", "work", "info", "drive"])
+#: The drive-pattern factor's part of it: link coordinate per joint, factors (p, 6), kind (1,).
+DriveStorage = namedtuple("DriveStorage", ["links", "factors", "kind"])
+# NewtonCache.info fields and NewtonCache.work rows.
+INFO_BETA, INFO_GAMMA, INFO_LAST_STEP, INFO_ETA, INFO_ETA_STOPS = range(5)
+WORK_DELTA, WORK_SOLVE, WORK_LAST_ACC = range(3)
 
 
 def generalized_alpha(rho_inf: float = 0.8) -> Coefficients:
@@ -101,22 +108,24 @@ ETA_REUSES = 8
 
 @njit(cache=True)
 def make_newton_cache(n, drive_links=None):
-    """Newton storage kept by the caller across steps:
-    (lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (5,), drive).
+    """Newton storage kept by the caller across steps: a `NewtonCache` of
+    lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (5,), drive.
 
-    info[0:2] is the (β′, γ′) the factor was made for, so that a later step of
-    the same size starts from it instead of refactorising; `advance` keeps the
-    previous accepted ẍ in work[2] and that step's size in info[2] for the
-    predictor; info[3] is η = θ/(1 − θ) for the contraction θ last measured
-    on the factor held (the ratio of its first two successive undamped
-    corrections in a step) and info[4] the steps that have stopped on it since
-    (see genalpha_step). NaN: none yet.
+    info[INFO_BETA], info[INFO_GAMMA] are the (β′, γ′) the factor was made for,
+    so that a later step of the same size starts from it instead of
+    refactorising; `advance` keeps the previous accepted ẍ in work[WORK_LAST_ACC]
+    and that step's size in info[INFO_LAST_STEP] for the predictor;
+    info[INFO_ETA] is η = θ/(1 − θ) for the contraction θ last measured on the
+    factor held (the ratio of its first two successive undamped corrections in
+    a step) and info[INFO_ETA_STOPS] the steps that have stopped on it since
+    (see genalpha_step). NaN: none yet. work[WORK_DELTA] holds the Newton
+    correction, work[WORK_SOLVE] the solver's scratch.
 
     drive_links (int64 (p,), optional): the link coordinate of each joint of a
     system whose matrix has the drive pattern of `linalg.drive_factor` (its last
     2p rows are motor and current rows); its factor then eliminates them in
-    closed form, bit-identically. drive = (links, factors (p, 6), kind (1,)),
-    kind[0] = 1 while the factor held is a drive_factor one.
+    closed form, bit-identically. drive is a `DriveStorage`; kind[0] = 1 while
+    the factor held is a drive_factor one.
     """
     info = np.empty(5)
     info[:] = np.nan
@@ -126,9 +135,9 @@ def make_newton_cache(n, drive_links=None):
         links = np.empty(len(drive_links), dtype=np.int64)
         for j in range(len(drive_links)):
             links[j] = drive_links[j]
-    drive = (links, np.zeros((links.shape[0], N_DRIVE_FACTORS)), np.zeros(1, dtype=np.int64))
-    return (np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
-            np.zeros((3, n)), info, drive)
+    drive = DriveStorage(links, np.zeros((links.shape[0], N_DRIVE_FACTORS)), np.zeros(1, dtype=np.int64))
+    return NewtonCache(np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), make_profile(n),
+                       np.zeros((3, n)), info, drive)
 
 
 @njit(cache=True)
@@ -201,12 +210,12 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         lu, pivots, order, profile, work, info, drive = make_newton_cache(n)
     else:
         lu, pivots, order, profile, work, info, drive = borrowed(cache)
-    delta = work[0]
-    stale = info[0] == beta_prime and info[1] == gamma_prime
+    delta = work[WORK_DELTA]
+    stale = info[INFO_BETA] == beta_prime and info[INFO_GAMMA] == gamma_prime
     factored_at = 0
-    if np.isfinite(info[2]):
-        ratio = h / info[2]
-        previous_acc = work[2]
+    if np.isfinite(info[INFO_LAST_STEP]):
+        ratio = h / info[INFO_LAST_STEP]
+        previous_acc = work[WORK_LAST_ACC]
         for i in range(n):
             acc_new[i] = acc[i] + ratio * (acc[i] - previous_acc[i])
     else:
@@ -228,11 +237,11 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
                 if not factor_newton(matrix, lu, pivots, order, profile, drive):
                     info[:] = np.nan
                     return False, iteration + 1
-                info[0], info[1] = beta_prime, gamma_prime
-                info[3] = np.nan
+                info[INFO_BETA], info[INFO_GAMMA] = beta_prime, gamma_prime
+                info[INFO_ETA] = np.nan
                 factored_at = iteration
                 stale = False
-            solve_newton(lu, pivots, order, profile, drive, residual, delta, work[1])
+            solve_newton(lu, pivots, order, profile, drive, residual, delta, work[WORK_SOLVE])
             worst = 0.0
             finite = True
             for i in range(n):
@@ -249,10 +258,10 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
             return False, iteration + 1
         if iteration == factored_at + 1 and damping == 1.0 and previous > 0.0:
             contraction = worst / previous  # this factor's θ (both corrections undamped)
-            info[3] = np.inf
-            info[4] = 0.0
+            info[INFO_ETA] = np.inf
+            info[INFO_ETA_STOPS] = 0.0
             if contraction < 1.0:
-                info[3] = contraction / (1.0 - contraction)
+                info[INFO_ETA] = contraction / (1.0 - contraction)
         # Stick–slip friction falls from μ_s to μ_d (negative slope), where
         # plain Newton can settle into a 2-cycle; halve the step when the
         # correction stops shrinking (natural monotonicity, Deuflhard), and
@@ -268,13 +277,13 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
             acc_new[i] -= damping * delta[i]
         converged = worst <= newton_tol
         if stale and iteration == 0:
-            eta = info[3]  # NaN (no estimate) stays NaN and does not converge
+            eta = info[INFO_ETA]  # NaN (no estimate) stays NaN and does not converge
             if eta < UNIT_ROUNDOFF:
                 eta = UNIT_ROUNDOFF
             eta = eta ** 0.8
-            converged = eta <= MAX_ETA and eta * worst <= newton_tol and info[4] < ETA_REUSES
+            converged = eta <= MAX_ETA and eta * worst <= newton_tol and info[INFO_ETA_STOPS] < ETA_REUSES
             if converged:
-                info[4] += 1
+                info[INFO_ETA_STOPS] += 1
         if converged:
             for i in range(n):
                 a_new[i] = ((1.0 - alpha_f) * acc_new[i] + alpha_f * acc[i] - alpha_m * a_var[i]) / (1.0 - alpha_m)
@@ -341,8 +350,8 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         if error > 1.0:
             stats[3] += 1
         system_commit(system, t_new, x_new, v_new, acc_new)
-        cache[4][2][:] = state_acc  # history for the predictor of the next step
-        cache[5][2] = h
+        cache.work[WORK_LAST_ACC][:] = state_acc  # history for the predictor of the next step
+        cache.info[INFO_LAST_STEP] = h
         state_x[:] = x_new
         state_v[:] = v_new
         state_acc[:] = acc_new
@@ -368,5 +377,5 @@ def initial_acceleration(system, t, x, v):
     if not lu_factor(matrix, lu, pivots, order, profile):
         acc[:] = np.nan
         return acc
-    lu_solve(lu, pivots, order, residual, acc, profile, work[1])
+    lu_solve(lu, pivots, order, residual, acc, profile, work[WORK_SOLVE])
     return -acc

@@ -32,7 +32,7 @@ CHAINS = {
 
 def _state(rng, layout):
     """Random (q, q̇, q̈) over every chain coordinate."""
-    n = layout.chain[0].shape[0]
+    n = layout.chain.parent.shape[0]
     q = rng.uniform(-np.pi, np.pi, n)
     qd = rng.uniform(-3.0, 3.0, n)
     qdd = rng.uniform(-20.0, 20.0, n)
@@ -93,7 +93,7 @@ def test_state_terms_are_exercised(name):
 def test_into_overwrites_and_reuses_workspace():
     """The in-place form fills every coordinate of a dirty output, reusing one workspace."""
     layout = CHAINS["mixed"]()
-    n = layout.chain[0].shape[0]
+    n = layout.chain.parent.shape[0]
     directions = eccentricity_directions(layout.chain, layout.rev_index, layout.ecc_index)
     ws = make_workspace(n)
     tau = np.full(n, np.nan)
@@ -113,7 +113,7 @@ def test_arm_residual_uses_equivalent_dynamics():
     arm = paper_arm().with_clearance([2.5e-4, 2.5e-4, 0.0, 2.5e-4, 0.0, 2.5e-4])
     system = make_arm_system(arm, impact=(0.0, 0.02, 300.0, (0.3, -1.0, 0.5)))
     layout = build_chain(arm)
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     rng = np.random.default_rng(11)
     for t in (0.005, 0.05):  # during and after the impact
         q, qd, qdd = _state(rng, layout)
@@ -131,13 +131,12 @@ def test_arm_residual_uses_equivalent_dynamics():
 
 def test_rejects_chains_of_another_layout():
     layout = CHAINS["mixed"]()
-    chain = list(layout.chain)
     # Put a fixed offset on a w body: no longer the build_chain layout.
-    pos_fix = chain[4].copy()
+    pos_fix = layout.chain.pos_fix.copy()
     pos_fix[layout.ecc_index[0, 1]] = [0.0, 0.0, 0.1]
-    chain[4] = pos_fix
+    chain = layout.chain._replace(pos_fix=pos_fix)
     with pytest.raises(ValueError, match="identity fixed transform"):
-        eccentricity_directions(tuple(chain), layout.rev_index, layout.ecc_index)
+        eccentricity_directions(chain, layout.rev_index, layout.ecc_index)
     with pytest.raises(ValueError, match="cover"):
         eccentricity_directions(layout.chain, layout.rev_index[:5], layout.ecc_index[:5])
 

@@ -44,6 +44,6 @@ def test_contact_potential_counted(clearance_mm, pose):
     system = make_arm_system(arm)
     x, v, _, _ = seated_state(arm, pose, system)
     _, _, spring, _, _ = plant_energy(system, x, v)
-    twist = x[system.chain[0].shape[0]:system.chain[0].shape[0] + 6] - x[system.rev_index]
+    twist = x[system.chain.parent.shape[0]:system.chain.parent.shape[0] + 6] - x[system.rev_index]
     spring_only = 0.5 * np.sum(arm.stiffness * twist ** 2)
     assert spring > spring_only

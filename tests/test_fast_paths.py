@@ -36,7 +36,7 @@ def test_output_row_helpers_match_the_general_forms(arm_state, seed):
     system = make_arm_system(arm.with_clearance(np.array([2.5e-4, 0.0, 2.5e-4, 2.5e-4, 0.0, 2.5e-4]))
                              if seed % 2 else arm)
     rng = np.random.default_rng(seed)
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     x = np.zeros(n_link + 12)
     v = np.zeros(n_link + 12)
     x[system.rev_index] = rng.uniform(-2.0, 2.0, 6)

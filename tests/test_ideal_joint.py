@@ -63,7 +63,7 @@ def ideal_run(ideal_arm):
 def test_chain_layout(clearance_mm):
     arm = paper_arm(clearance_mm=clearance_mm)
     layout = build_chain(arm)
-    parent, joint_type = layout.chain[0], layout.chain[1]
+    parent, joint_type = layout.chain.parent, layout.chain.joint_type
     n_clear = int(np.count_nonzero(arm.clearance))
     assert len(parent) == 6 + 2 * n_clear
     assert np.array_equal(parent, np.arange(len(parent)) - 1)  # a serial chain
@@ -82,13 +82,13 @@ def test_chain_layout(clearance_mm):
             assert (iu, iw) == (r - 2, r - 1)
             assert joint_type[iu] == joint_type[iw] == PRISMATIC
             # the eccentricity plane is normal to the joint axis
-            axes = layout.chain[2]
+            axes = layout.chain.axis
             assert abs(axes[iu] @ arm.axis[j]) < 1e-12 and abs(axes[iw] @ arm.axis[j]) < 1e-12
             assert abs(axes[iu] @ axes[iw]) < 1e-12
     assert layout.tool_body == layout.rev_index[5]
     # ideal=True ignores the clearance entirely
     forced = build_chain(arm, ideal=True)
-    assert len(forced.chain[0]) == 6 and np.all(forced.ecc_index == -1)
+    assert len(forced.chain.parent) == 6 and np.all(forced.ecc_index == -1)
     assert np.array_equal(forced.rev_index, np.arange(6))
 
 
@@ -97,7 +97,7 @@ def test_with_clearance_zero_gives_ideal_chain():
     assert np.all(arm.clearance == 0)
     assert np.all(arm.contact_stiffness == 0)
     system = make_arm_system(arm)
-    assert system.chain[0].shape[0] == 6
+    assert system.chain.parent.shape[0] == 6
     assert np.all(system.ecc_index == -1)
 
 
@@ -107,7 +107,7 @@ def test_clearance_chain_at_zero_eccentricity_is_the_rigid_arm(clearance_mm):
     matrix restricted to the joint angles is the ideal arm's."""
     arm = paper_arm(clearance_mm=clearance_mm)
     layout = build_chain(arm)
-    x = np.zeros(len(layout.chain[0]))
+    x = np.zeros(len(layout.chain.parent))
     x[layout.rev_index] = Q0
     full = mass_matrix(layout.chain, x)
     rev = layout.rev_index
@@ -174,7 +174,7 @@ def test_tiny_clearance_with_friction_is_close_but_not_identical(ideal_run):
 def test_mixed_clearance_in_joints_2_and_3(ideal_run):
     arm = paper_arm(clearance_mm=[0.0, 0.25, 0.25, 0.0, 0.0, 0.0])
     system = make_arm_system(arm)
-    assert system.chain[0].shape[0] == 10
+    assert system.chain.parent.shape[0] == 10
     x, v, _, _ = seated_state(arm, Q0)
     assert x.shape == (10 + 12,)
     traj = _step(arm)

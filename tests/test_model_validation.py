@@ -22,11 +22,13 @@ def arm():
 
 
 def _raises(match, build):
-    """build() must raise ValueError matching `match`, raised by fj_gym.model itself."""
+    """build() must raise ValueError matching `match`, raised by the model or its preset itself (not deep
+    inside the dynamics)."""
     with pytest.raises(ValueError, match=match) as excinfo:
         build()
     origin = str(excinfo.traceback[-1].path).replace("\\", "/")
-    assert "fj_gym/model" in origin, f"ValueError raised outside fj_gym/model: {origin}"
+    assert "fj_gym/model" in origin or origin.endswith("fj_gym/presets.py"), \
+        f"ValueError raised outside fj_gym/model and fj_gym/presets.py: {origin}"
     return excinfo
 
 

@@ -40,7 +40,7 @@ def arm_state(pose):
 def _write_through_borrowed(system, value):
     light = borrowed(system)
     light.latch[0] = value
-    return light.chain[5].sum(), light.latch[0]
+    return light.chain.mass.sum(), light.latch[0]
 
 
 def test_borrowed_is_identity_in_python(arm_state):
@@ -53,7 +53,7 @@ def test_borrowed_system_shares_the_data(arm_state):
     saved = system.latch[0]
     try:
         mass_sum, latch = _write_through_borrowed(system, 0.125)
-        assert mass_sum == pytest.approx(system.chain[5].sum(), rel=0, abs=0)
+        assert mass_sum == pytest.approx(system.chain.mass.sum(), rel=0, abs=0)
         assert latch == 0.125 and system.latch[0] == 0.125
     finally:
         system.latch[0] = saved

@@ -90,9 +90,9 @@ def make_arm_system(arm, input_mode: int = VOLTAGE_INPUT, impact=None) -> ArmSys
         impact=impact_array, latch=np.zeros(6), pre_rate=np.zeros(6),
         contact_events=np.zeros(6, dtype=np.int64), peak_force=np.zeros(6),
         event_log=np.zeros((EVENT_LOG_CAPACITY, 3)), event_count=np.zeros(1, dtype=np.int64),
-        workspace=make_workspace(len(layout.chain[0])), scratch=np.zeros(len(layout.chain[0])),
-        buffers=_make_buffers(len(layout.chain[0]) + 12),
-        mass_cache=(np.zeros((len(layout.chain[0]), len(layout.chain[0]))), np.zeros(len(layout.chain[0])),
+        workspace=make_workspace(len(layout.chain.parent)), scratch=np.zeros(len(layout.chain.parent)),
+        buffers=_make_buffers(len(layout.chain.parent) + 12),
+        mass_cache=(np.zeros((len(layout.chain.parent), len(layout.chain.parent))), np.zeros(len(layout.chain.parent)),
                     np.zeros(1)),
         # R0·u, R0·w per joint for the residual's composite-joint RNEA (also checks the chain layout).
         ecc_directions=eccentricity_directions(layout.chain, layout.rev_index, layout.ecc_index),
@@ -107,7 +107,7 @@ def _make_buffers(n: int):
 
 
 def n_link_coordinates(system) -> int:
-    return int(system.chain[0].shape[0])
+    return int(system.chain.parent.shape[0])
 
 
 def drive_links(system) -> np.ndarray:
@@ -157,7 +157,7 @@ def approach_speed(system, j):
 @njit(cache=True)
 def spring_torque(system, x, v):
     """τ_s = k(θ − q) + d(θ̇ − q̇) [N·m] per joint."""
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     tau = np.empty(6)
     for j in range(6):
         r = system.rev_index[j]
@@ -188,7 +188,7 @@ def tool_position(system, x):
     """
     chain = system.chain
     rot, pos = system.workspace[0], system.workspace[1]
-    transforms_into(chain, x[:chain[0].shape[0]], rot, pos)
+    transforms_into(chain, x[:chain.parent.shape[0]], rot, pos)
     px, py, pz = system.tool_point[0], system.tool_point[1], system.tool_point[2]
     b = system.tool_body
     while b >= 0:
@@ -196,7 +196,7 @@ def tool_position(system, x):
         px, py, pz = (r[0, 0] * px + r[0, 1] * py + r[0, 2] * pz + pos[b, 0],
                       r[1, 0] * px + r[1, 1] * py + r[1, 2] * pz + pos[b, 1],
                       r[2, 0] * px + r[2, 1] * py + r[2, 2] * pz + pos[b, 2])
-        b = chain[0][b]
+        b = chain.parent[b]
     out = np.empty(3)
     out[0], out[1], out[2] = px, py, pz
     return out
@@ -246,7 +246,7 @@ def _generalized_forces(system, t, x, v, want_jacobian, matrix, beta_prime, gamm
     omitted (modified Newton): they are small next to the spring, contact and
     motor terms at these step sizes.
     """
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     # The matrix path has its own buffer: the integrator still holds the residual.
     # (An assignment and a plain if, not a conditional expression: numba's IR inliner mishandles
     # the latter's merge, and the matrix path is inlined into the Newton loop.)
@@ -319,7 +319,7 @@ _matrix_forces = njit(inline="always", cache=True)(getattr(_generalized_forces, 
 
 
 def _arm_residual(system, t, x, v, acc):
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     unused = system.buffers[2][0]  # no matrix on the residual path
     residual = _residual_forces(system, t, x, v, False, unused, 0.0, 0.0)
     for i in range(residual.shape[0]):
@@ -374,7 +374,7 @@ def _arm_matrix(system, t, x, v, acc, beta_prime, gamma_prime):
     The result is only valid until the next call on the same system: callers
     factorise it at once (lu_factor copies it) or copy it.
     """
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     matrix = system.buffers[5]
     n = matrix.shape[0]
     cached, key, valid = system.mass_cache

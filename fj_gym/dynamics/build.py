@@ -6,7 +6,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..model.kinematics import clearance_plane, rpy_matrix, tool_payload_lumped
-from .chain import PRISMATIC, REVOLUTE
+from .chain import PRISMATIC, REVOLUTE, Chain
 from .contact import FLORES, LANKARANI_NIKRAVESH
 
 CONTACT_LAW_IDS = {"lankarani-nikravesh": LANKARANI_NIKRAVESH, "flores": FLORES}
@@ -51,7 +51,7 @@ def build_chain(arm, ideal: bool = False) -> ChainLayout:
             ecc_index[j, 1] = add(PRISMATIC, w_dir, np.eye(3), np.zeros(3))
             rot, pos = np.eye(3), np.zeros(3)
         rev_index[j] = add(REVOLUTE, arm.axis[j], rot, pos, mass[j], com[j], inertia[j])
-    chain = (
+    chain = Chain(
         np.array(parent, dtype=np.int64), np.array(joint_type, dtype=np.int64), np.array(axis),
         np.array(rot_fix), np.array(pos_fix), np.array(masses), np.array(coms), np.array(inertias),
     )

@@ -1,7 +1,7 @@
 """Recursive rigid-body dynamics of a serial chain of 1-DOF joints (numba).
 
-A chain is a tuple of plain arrays (one row per body, bodies in order, each
-with a 1-DOF joint to its parent):
+A chain is a `Chain` namedtuple of plain arrays (one row per body, bodies in
+order, each with a 1-DOF joint to its parent):
 
     parent[b]      int   parent body index, -1 for the base
     joint_type[b]  int   0 revolute, 1 prismatic
@@ -19,11 +19,15 @@ because they run several times per integration step.
 """
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
 REVOLUTE = 0
 PRISMATIC = 1
+
+Chain = namedtuple("Chain", ["parent", "joint_type", "axis", "rot_fix", "pos_fix", "mass", "com", "inertia"])
 
 
 @njit(cache=True)
@@ -79,7 +83,7 @@ def _axis_rotation_into(axis, angle, left, out):
 @njit(cache=True)
 def transforms_into(chain, q, rot, pos):
     """Parent-to-body rotation rot[b] (body axes in parent) and origin pos[b]."""
-    joint_type, axis, rot_fix, pos_fix = chain[1], chain[2], chain[3], chain[4]
+    joint_type, axis, rot_fix, pos_fix = chain.joint_type, chain.axis, chain.rot_fix, chain.pos_fix
     for b in range(q.shape[0]):
         if joint_type[b] == REVOLUTE:
             _axis_rotation_into(axis[b], q[b], rot_fix[b], rot[b])
@@ -103,7 +107,7 @@ def body_transforms(chain, q):
 @njit(cache=True)
 def world_poses(chain, q):
     """World rotation and origin of every body frame."""
-    parent = chain[0]
+    parent = chain.parent
     rot, pos = body_transforms(chain, q)
     n = parent.shape[0]
     world_rot = np.empty((n, 3, 3))
@@ -126,8 +130,8 @@ def rnea_into(chain, ws, q, qd, qdd, gravity, tool_body, tool_point, tool_force_
     tool_force_world (3,) [N] acts at tool_point (body frame of tool_body);
     tool_body < 0 means no tool force.
     """
-    parent, joint_type, axis = chain[0], chain[1], chain[2]
-    mass, com, inertia = chain[5], chain[6], chain[7]
+    parent, joint_type, axis = chain.parent, chain.joint_type, chain.axis
+    mass, com, inertia = chain.mass, chain.com, chain.inertia
     rot, pos, kin, wrench, world_rot = ws[0], ws[1], ws[2], ws[3], ws[7]
     n = q.shape[0]
     transforms_into(chain, q, rot, pos)
@@ -218,8 +222,8 @@ def rnea_into(chain, ws, q, qd, qdd, gravity, tool_body, tool_point, tool_force_
 @njit(cache=True)
 def mass_matrix_into(chain, ws, q, out):
     """Composite-rigid-body algorithm: joint-space mass matrix into out (n, n)."""
-    parent, joint_type, axis = chain[0], chain[1], chain[2]
-    mass, com, inertia = chain[5], chain[6], chain[7]
+    parent, joint_type, axis = chain.parent, chain.joint_type, chain.axis
+    mass, com, inertia = chain.mass, chain.com, chain.inertia
     rot, pos, wrench = ws[0], ws[1], ws[3]
     comp_inertia, comp_h, comp_m = ws[4], ws[5], ws[6]
     n = q.shape[0]
@@ -328,7 +332,7 @@ def mechanical_energy(chain, q, qd, gravity):
     kinetic = 0.5 * qd @ (mass_mat @ qd)
     world_rot, world_pos = world_poses(chain, q)
     potential = 0.0
-    masses, com = chain[5], chain[6]
+    masses, com = chain.mass, chain.com
     for b in range(q.shape[0]):
         if masses[b] > 0.0:
             com_world = world_pos[b] + world_rot[b] @ com[b]

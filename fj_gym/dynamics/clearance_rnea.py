@@ -80,8 +80,8 @@ def clearance_rnea_into(chain, rev_index, ecc_index, ecc_directions, ws, q, qd, 
     0..J−1 of its rotation, origin and wrench arrays are overwritten.
     Allocates nothing.
     """
-    axis, rot_fix, pos_fix = chain[2], chain[3], chain[4]
-    mass, com, inertia = chain[5], chain[6], chain[7]
+    axis, rot_fix, pos_fix = chain.axis, chain.rot_fix, chain.pos_fix
+    mass, com, inertia = chain.mass, chain.com, chain.inertia
     rot, pos, wrench = ws[0], ws[1], ws[3]
     n_joint = rev_index.shape[0]
     # Motion of the parent link frame in its own axes: ω, origin velocity v,

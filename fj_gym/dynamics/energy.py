@@ -13,7 +13,7 @@ def plant_energy(system, x, v):
     Gravity potential is zero at base height. Contact potential
     (2/5)Kδ^2.5 is included in the spring term for joints in contact.
     """
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     kinetic, potential = mechanical_energy(system.chain, x[:n_link], v[:n_link], system.gravity)
     spring = 0.0
     motor = 0.0

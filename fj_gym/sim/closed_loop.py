@@ -100,7 +100,7 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
     unit = state.reals[UNIT]
     units_per_tick = state.ints[UNITS_PER_TICK]
     ticks_per_output = state.ints[TICKS_PER_OUTPUT]
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     rev = system.rev_index
     n_ticks = xd.shape[0] - 1
     last = min(tick_end, n_ticks + 1)

@@ -25,7 +25,7 @@ def seated_state(arm, q0=None, system=None, iterations: int = 4):
         raise ValueError(f"q0: expected 6 finite joint angles, got {q0!r}")
     if system is None:
         system = make_arm_system(arm)
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     x = np.zeros(n_link + 12)
     v = np.zeros(n_link + 12)
     x[system.rev_index] = q0

@@ -62,7 +62,7 @@ def run_open_loop(system, coeffs, x, v, inputs, units_per_tick, unit, ticks_per_
                   error_atol, newton_tol, max_newton):
     """Compiled loop: zero-order-hold inputs per control tick, recorded every ticks_per_output."""
     n = x.shape[0]
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     n_ticks = inputs.shape[0]
     n_out = n_ticks // ticks_per_output + 1
     times = np.zeros(n_out)
@@ -205,7 +205,7 @@ def simulate_open_loop(arm, duration: float, voltage=None, torque=None, q0=None,
         system, step.coefficient_array(), x.copy(), v.copy(), inputs, units_per_tick, unit, ticks_per_output,
         step.max_level, step.error_weights(system), step.newton_tol, step.max_newton)
     wall = time.perf_counter() - started
-    n_link = system.chain[0].shape[0]
+    n_link = system.chain.parent.shape[0]
     ecc = np.zeros((len(times), 6, 2))
     for j in range(6):
         if system.ecc_index[j, 0] >= 0:

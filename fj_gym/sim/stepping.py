@@ -79,7 +79,7 @@ class StepControl:
 
     def error_weights(self, system) -> np.ndarray:
         """Per-coordinate absolute tolerances (inf = not error-controlled)."""
-        n_link = system.chain[0].shape[0]
+        n_link = system.chain.parent.shape[0]
         weights = np.full(n_link + 12, np.inf)
         weights[: n_link + 6] = self.atol_angle
         for j in range(6):

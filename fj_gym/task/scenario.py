@@ -406,7 +406,7 @@ def journal_loads(scenario: Scenario, ref: Reference | None = None) -> np.ndarra
     ref = reference(scenario) if ref is None else ref
     arm = scenario.nominal_arm().with_clearance(np.full(N_JOINTS, 1e-4))  # geometry only; e = 0
     layout = build_chain(arm)
-    n_link = layout.chain[0].shape[0]
+    n_link = layout.chain.parent.shape[0]
     rev = layout.rev_index
     q, qd, qdd = np.zeros(n_link), np.zeros(n_link), np.zeros(n_link)
     out = np.empty((ref.t.shape[0], N_JOINTS, 2))

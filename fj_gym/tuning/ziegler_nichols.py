@@ -81,15 +81,15 @@ runs (no gain is run twice); ``runs`` counts them all.
 Only positive Kp is searched (negative Kp is positive feedback of the torque
 error; ZN has no rule for it).
 
-Measured (default settings, ``short``, fj-gym at commit 17ecfb7): K_u = 1640,
-1700, 1170, 840, 650, 650 and T_u = 5.4, 5.3, 8.3, 9.5, 10.2, 10.0 ticks for
-joints 1-6, in 81 runs (~25 s on one core). Every K_u is 30-85 times the box's
-Kp limit of 20 (κ = 0.005 makes the box a weak loop), so the rule's gains
-(Kp 390-1020, Ki 77-384, Kd 488-727) all clip to the corner (20, 30, 30) with
-``clip='coordinate'``. The ultimate gain depends on the operating point: on
-``paper`` (window 3-5 s) joints 3 and 4 give K_u = 2960 and 1150, and the
-sustained-oscillation test is not monotone in Kp everywhere (bisection
-assumes it is).
+Measured (default settings, ``short``, scaled PID on the torque demand,
+`ziegler_nichols_autotune("short")`): K_u = 96, none up to 20480, 5120, 52,
+40, 40 and T_u = 5.7, -, 8.0, 9.6, 10.3, 10.1 ticks for joints 1-6, in 62
+runs (~15 s on one core). Every K_u found lies above the box's Kp limit of 20
+(2-256 times), so the rule's Kp and Ki clip to the box edge (20, 30) and only
+Kd stays inside (8-11; joint 3 clips to 30); joint 2 gets no PID. The
+ultimate gain depends on the operating point, and the sustained-oscillation
+test is not monotone in Kp everywhere (joint 2 hovers at an envelope ratio
+of 0.8 from Kp = 160 on; bisection assumes monotonicity).
 """
 
 from __future__ import annotations

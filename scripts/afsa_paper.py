@@ -3,7 +3,7 @@
 The fish swarm (50 fish, visual 1, step 0.1, δ = 0.618, try_number = 100) asks for gain batches;
 `fj_gym.TuningProblem` scores them through the native vector env and counts every evaluation
 against the budget. This is the paper's procedure: one scenario per evaluation
-(`scenario_set=None`, K = 1). The best gains and (10, 23, 25) are then scored on the 64 held-out
+(`scenario_set=None`, K = 1). The best gains and (10, 23, 25) are then scored on the 128 held-out
 draws (`validate`, not charged): the in-sample best is not the score.
 
     python scripts/afsa_paper.py [--scenario paper] [--budget 5000] [--seed 0] [--write results/afsa_paper.md]
@@ -49,7 +49,8 @@ def run(scenario: str, budget: int, seed: int, **settings) -> dict:
             "best_gains": result.best_x, "evaluations": result.evaluations, "stop": result.stop,
             "wall_s": wall, "cpu_s": cpu, "evals_per_s": result.evaluations / wall, "paper_gains_cost": paper_cost,
             "probe_s": (probe_before, probe_after), "history": result.history, "failed": result.failed_evaluations,
-            "validated": (held_out.mean[0], held_out.se[0]), "paper_validated": (held_out.mean[1], held_out.se[1])}
+            "validated": (held_out.mean[0], held_out.se[0]), "paper_validated": (held_out.mean[1], held_out.se[1]),
+            "validation_size": problem.validation_size}
 
 
 def markdown(rows: list[dict]) -> str:
@@ -67,7 +68,8 @@ def markdown(rows: list[dict]) -> str:
                      f"| {r['evals_per_s']:.2f} | {r['cpu_s']:.0f} | {r['probe_s'][0]:.3f} / {r['probe_s'][1]:.3f} "
                      f"| {r['stop']} |")
     lines += ["", "J = 1 is the untuned (no-PID) cost by construction (SPEC §4); lower is better. In-sample: the one "
-              "`paper` scenario the swarm tuned on; validated: the mean over the 64 held-out draws.",
+              f"`paper` scenario the swarm tuned on; validated: the mean over the {rows[0]['validation_size']} held-out "
+              "draws.",
               "CPU: the process's CPU time during the run, both cores. The same work has taken very different CPU "
               "times on a shared host, so the single-episode times before and after show how fast the host ran at "
               "the time.", ""]

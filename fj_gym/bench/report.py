@@ -86,6 +86,11 @@ def _joints(values, digits=3) -> str:
     return " / ".join(_number(v, digits) for v in values) if values else "-"
 
 
+def _draw_counts(rows) -> str:
+    counts = sorted({int(r["val_n_draws"]) for r in rows if r.get("val_n_draws")})
+    return " or ".join(str(c) for c in counts) + " per gain vector" if counts else "none recorded"
+
+
 def markdown(summaries, rows, directory=None) -> str:
     """summary.md: definitions, then per table the scores and the per-joint metrics at the median run."""
     commits = sorted({str(r.get("git_commit"))[:10] for r in rows})
@@ -101,7 +106,8 @@ def markdown(summaries, rows, directory=None) -> str:
         f"plan(s) {', '.join(sorted({str(r.get('plan')) for r in rows}))}; git commit(s) {', '.join(commits)}.",
         "",
         "Every figure is the **validated cost** J of the final incumbent: the mean J over the held-out scenario "
-        "draws (the same draws for every tuner), not the tuner's in-sample best. Lower is better.",
+        f"draws ({_draw_counts(rows)}; the same draws for every tuner), not the tuner's in-sample best. "
+        "Lower is better.",
         "",
         "- *median [IQR]*, best and worst over seeds; *gap*: median of validated minus in-sample (training) cost.",
         f"- *success*: fraction of runs within {stats.TARGET_FRACTION:.0%} of the best validated cost any tuner "

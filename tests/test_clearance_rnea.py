@@ -113,7 +113,7 @@ def test_arm_residual_uses_equivalent_dynamics():
     arm = paper_arm().with_clearance([2.5e-4, 2.5e-4, 0.0, 2.5e-4, 0.0, 2.5e-4])
     system = make_arm_system(arm, impact=(0.0, 0.02, 300.0, (0.3, -1.0, 0.5)))
     layout = build_chain(arm)
-    n_link = system.chain.parent.shape[0]
+    n_link = system.parameters.chain.parent.shape[0]
     rng = np.random.default_rng(11)
     for t in (0.005, 0.05):  # during and after the impact
         q, qd, qdd = _state(rng, layout)
@@ -124,7 +124,9 @@ def test_arm_residual_uses_equivalent_dynamics():
         applied = _generalized_forces(system, t, x, v, False, np.zeros((3, 3)), 0.0, 0.0)[:n_link].copy()
         impact = impact_force(system, t).copy()
         assert (np.linalg.norm(impact) > 100.0) == (t < 0.02)
-        generic = rnea(system.chain, q, qd, qdd, system.gravity, system.tool_body, system.tool_point, impact)
+        parameters = system.parameters
+        generic = rnea(parameters.chain, q, qd, qdd, parameters.gravity, parameters.tool_body, parameters.tool_point,
+                       impact)
         expected = generic - applied
         assert np.abs(residual - expected).max() <= RTOL * np.linalg.norm(generic)
 

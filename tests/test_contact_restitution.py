@@ -15,8 +15,8 @@ from numba import njit
 
 from fj_gym.dynamics.contact import FLORES, LANKARANI_NIKRAVESH, normal_force
 from fj_gym.dynamics.journal import (H_FN, H_FT, journal_system, reference_impact, simulate_impact)
-from fj_gym.integrators.genalpha import (advance, coefficient_array, generalized_alpha, initial_acceleration,
-                                         make_newton_cache)
+from fj_gym.integrators.genalpha import (N_STATS, advance, coefficient_array, generalized_alpha,
+                                         initial_acceleration, make_newton_cache)
 from fj_gym.integrators.interface import system_iteration_matrix, system_residual
 
 MASS = 10.0          # kg
@@ -122,21 +122,21 @@ def test_latch_floor_contact_starting_at_rest():
     with pytest.raises(ZeroDivisionError):
         normal_force(1e-7, 0.0, 0.0, STIFFNESS, 0.5)
     system = journal_system(MASS, STIFFNESS, 0.7, LANKARANI_NIKRAVESH)
-    clearance = system.clearance[0]
+    clearance = system.parameters.clearance[0]
     x = np.array([clearance + 1e-7, 0.0])
     v = np.zeros(2)
     acc = initial_acceleration(system, 0.0, x, v)
     assert np.all(np.isfinite(acc))
     a_var = acc.copy()
-    stats = np.zeros(4, dtype=np.int64)
+    stats = np.zeros(N_STATS, dtype=np.int64)
     max_level = 8
     coeffs = coefficient_array(generalized_alpha(0.8))
     level = _settle(system, coeffs, x, v, acc, a_var, 30, 1 << max_level, 1e-4 / (1 << max_level), max_level,
                     np.full(2, 1e-10), stats, make_newton_cache(2))
     assert level >= 0
-    rows = system.history[:system.n_history[0]]
+    rows = system.history.rows[:system.history.count[0]]
     assert np.all(np.isfinite(rows)) and np.all(np.isfinite(x)) and np.all(np.isfinite(v))
-    assert system.contact_events[0] == 1 and system.onset_latch[0] == 1e-4
+    assert system.latches.contact_events[0] == 1 and system.latches.onset_latch[0] == 1e-4
     assert np.all(rows[:, H_FN] >= 0.0) and rows[:, H_FN].max() < 1e3  # K δ0^1.5 ≈ 3.2 N, no blow-up
     assert v[0] < 0.0  # pushed back out of the bearing
 
@@ -166,11 +166,11 @@ def _matrix(system, x, v, acc, beta_prime, gamma_prime):
 @pytest.mark.parametrize("slip", [0.0, 3e-4, 5e-3])
 def test_iteration_matrix_matches_finite_differences(friction, slip):
     system = journal_system(MASS, STIFFNESS, 0.7, LANKARANI_NIKRAVESH, friction=friction)
-    system.latch[0] = SPEED
+    system.latches.latch[0] = SPEED
     angle = 0.3
     n = np.array([math.cos(angle), math.sin(angle)])
     t = np.array([-n[1], n[0]])
-    x = (system.clearance[0] + 5e-6) * n
+    x = (system.parameters.clearance[0] + 5e-6) * n
     v = 0.05 * n + slip * t
     acc = np.zeros(2)
     k_t = _matrix(system, x, v, acc, 1.0, 0.0) - MASS * np.eye(2)

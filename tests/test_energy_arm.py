@@ -44,6 +44,7 @@ def test_contact_potential_counted(clearance_mm, pose):
     system = make_arm_system(arm)
     x, v, _, _ = seated_state(arm, pose, system)
     _, _, spring, _, _ = plant_energy(system, x, v)
-    twist = x[system.chain.parent.shape[0]:system.chain.parent.shape[0] + 6] - x[system.rev_index]
+    n_link = system.parameters.chain.parent.shape[0]
+    twist = x[n_link:n_link + 6] - x[system.parameters.rev_index]
     spring_only = 0.5 * np.sum(arm.stiffness * twist ** 2)
     assert spring > spring_only

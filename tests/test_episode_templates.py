@@ -69,4 +69,4 @@ def test_unhashable_overrides_bypass_the_cache(scenario):
     count = len(episode_module._EPISODE_TEMPLATES)
     episode = start_episode(scenario, plant_overrides={"stiffness": np.full(6, 5.0e3)})
     assert len(episode_module._EPISODE_TEMPLATES) == count
-    np.testing.assert_array_equal(episode.system.stiffness, np.full(6, 5.0e3))
+    np.testing.assert_array_equal(episode.system.parameters.stiffness, np.full(6, 5.0e3))

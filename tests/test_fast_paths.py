@@ -36,23 +36,24 @@ def test_output_row_helpers_match_the_general_forms(arm_state, seed):
     system = make_arm_system(arm.with_clearance(np.array([2.5e-4, 0.0, 2.5e-4, 2.5e-4, 0.0, 2.5e-4]))
                              if seed % 2 else arm)
     rng = np.random.default_rng(seed)
-    n_link = system.chain.parent.shape[0]
+    parameters = system.parameters
+    n_link = parameters.chain.parent.shape[0]
     x = np.zeros(n_link + 12)
     v = np.zeros(n_link + 12)
-    x[system.rev_index] = rng.uniform(-2.0, 2.0, 6)
-    v[system.rev_index] = rng.normal(size=6)
+    x[parameters.rev_index] = rng.uniform(-2.0, 2.0, 6)
+    v[parameters.rev_index] = rng.normal(size=6)
     for j in range(6):
-        if system.ecc_index[j, 0] >= 0:
+        if parameters.ecc_index[j, 0] >= 0:
             phi = rng.uniform(-np.pi, np.pi)
-            radius = system.clearance[j] + rng.uniform(-2e-6, 2e-6)
-            x[system.ecc_index[j]] = radius * np.array([np.cos(phi), np.sin(phi)])
-            v[system.ecc_index[j]] = rng.normal(scale=1e-3, size=2)
-    rotations, origins = world_poses(system.chain, x[:n_link])
-    tool = origins[system.tool_body] + rotations[system.tool_body] @ system.tool_point
+            radius = parameters.clearance[j] + rng.uniform(-2e-6, 2e-6)
+            x[parameters.ecc_index[j]] = radius * np.array([np.cos(phi), np.sin(phi)])
+            v[parameters.ecc_index[j]] = rng.normal(scale=1e-3, size=2)
+    rotations, origins = world_poses(parameters.chain, x[:n_link])
+    tool = origins[parameters.tool_body] + rotations[parameters.tool_body] @ parameters.tool_point
     assert np.allclose(tool_position(system, x), tool, rtol=0, atol=1e-14)
     forces = _normal_forces(system, x, v)
     assert np.array_equal(forces, contact_state(system, x, v)[:, 0])
-    assert (forces > 0).any() and (forces[system.ecc_index[:, 0] < 0] == 0).all()
+    assert (forces > 0).any() and (forces[parameters.ecc_index[:, 0] < 0] == 0).all()
 
 
 @njit(cache=True)

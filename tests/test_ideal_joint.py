@@ -97,8 +97,8 @@ def test_with_clearance_zero_gives_ideal_chain():
     assert np.all(arm.clearance == 0)
     assert np.all(arm.contact_stiffness == 0)
     system = make_arm_system(arm)
-    assert system.chain.parent.shape[0] == 6
-    assert np.all(system.ecc_index == -1)
+    assert system.parameters.chain.parent.shape[0] == 6
+    assert np.all(system.parameters.ecc_index == -1)
 
 
 @pytest.mark.parametrize("clearance_mm", [[0.25] * 6, [0.0, 0.25, 0.25, 0.0, 0.0, 0.0]])
@@ -174,7 +174,7 @@ def test_tiny_clearance_with_friction_is_close_but_not_identical(ideal_run):
 def test_mixed_clearance_in_joints_2_and_3(ideal_run):
     arm = paper_arm(clearance_mm=[0.0, 0.25, 0.25, 0.0, 0.0, 0.0])
     system = make_arm_system(arm)
-    assert system.chain.parent.shape[0] == 10
+    assert system.parameters.chain.parent.shape[0] == 10
     x, v, _, _ = seated_state(arm, Q0)
     assert x.shape == (10 + 12,)
     traj = _step(arm)

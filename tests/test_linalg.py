@@ -192,7 +192,7 @@ def test_arm_iteration_matrix(paper_episode, mode):
     elif mode == "mass matrix":
         beta_prime = gamma_prime = 0.0
     matrix = _iteration_matrix(system, x, v, beta_prime, gamma_prime).copy()
-    n_link = system.chain.parent.shape[0]
+    n_link = system.parameters.chain.parent.shape[0]
     assert matrix.shape == (n_link + 12, n_link + 12)
     # the drive rows are the sparse ones that go first (static condensation)
     assert (matrix[n_link:] != 0).sum(axis=1).max() <= 3
@@ -210,9 +210,9 @@ def test_arm_matrix_buffer_keeps_nothing_from_the_previous_call(paper_episode):
     beta_prime, gamma_prime = _newton_scales()
     fresh_system = start_episode(make_scenario("paper")).system
     x_free = x.copy()
-    n_link = system.chain.parent.shape[0]
-    x_free[:n_link][system.rev_index] += 0.01  # beyond the mass-matrix reuse drift
-    for iu, iw in system.ecc_index:
+    n_link = system.parameters.chain.parent.shape[0]
+    x_free[:n_link][system.parameters.rev_index] += 0.01  # beyond the mass-matrix reuse drift
+    for iu, iw in system.parameters.ecc_index:
         if iu >= 0:
             x_free[iu] = x_free[iw] = 0.0  # journals centred: no contact terms
     expected = _iteration_matrix(fresh_system, x_free, v, beta_prime, gamma_prime).copy()

@@ -17,7 +17,7 @@ from fj_gym.dynamics.arm_system import make_arm_system
 from fj_gym.dynamics.contact import clearance_force, clearance_terms
 from fj_gym.integrators import (advance, coefficient_array, generalized_alpha, genalpha_step, initial_acceleration,
                                 make_newton_cache)
-from fj_gym.integrators.genalpha import ETA_REUSES, MAX_ETA
+from fj_gym.integrators.genalpha import ETA_REUSES, MAX_ETA, N_STATS, STAT_STEPS
 from fj_gym.integrators.interface import borrowed, system_iteration_matrix, system_residual
 from fj_gym.integrators.linalg import lu_factor, lu_solve, make_profile
 from fj_gym.presets import paper_arm
@@ -31,7 +31,7 @@ def arm_state(pose):
     arm = paper_arm()
     system = make_arm_system(arm)
     x, v, hold, _ = seated_state(arm, pose, system)
-    system.command[:] = hold + np.array([3.0, -3.0, 3.0, 2.0, 2.0, 2.0])
+    system.inputs.command[:] = hold + np.array([3.0, -3.0, 3.0, 2.0, 2.0, 2.0])
     return arm, system, x, v
 
 
@@ -39,8 +39,8 @@ def arm_state(pose):
 @njit(cache=True)
 def _write_through_borrowed(system, value):
     light = borrowed(system)
-    light.latch[0] = value
-    return light.chain.mass.sum(), light.latch[0]
+    light.latches.latch[0] = value
+    return light.parameters.chain.mass.sum(), light.latches.latch[0]
 
 
 def test_borrowed_is_identity_in_python(arm_state):
@@ -50,13 +50,13 @@ def test_borrowed_is_identity_in_python(arm_state):
 
 def test_borrowed_system_shares_the_data(arm_state):
     _, system, _, _ = arm_state
-    saved = system.latch[0]
+    saved = system.latches.latch[0]
     try:
         mass_sum, latch = _write_through_borrowed(system, 0.125)
-        assert mass_sum == pytest.approx(system.chain.mass.sum(), rel=0, abs=0)
-        assert latch == 0.125 and system.latch[0] == 0.125
+        assert mass_sum == pytest.approx(system.parameters.chain.mass.sum(), rel=0, abs=0)
+        assert latch == 0.125 and system.latches.latch[0] == 0.125
     finally:
-        system.latch[0] = saved
+        system.latches.latch[0] = saved
 
 
 # ------------------------------------------------------------- profiled LU
@@ -196,9 +196,9 @@ def test_step_on_a_kept_factor_converges_to_the_fresh_solution(arm_state, kept):
     beta_prime, gamma_prime = _scales(coeffs, h)
     if kept == "other state":
         x_other = x.copy()
-        x_other[system.rev_index] += 0.02  # beyond the mass-matrix reuse drift
+        x_other[system.parameters.rev_index] += 0.02  # beyond the mass-matrix reuse drift
         v_other = v.copy()
-        v_other[system.rev_index] += 0.05
+        v_other[system.parameters.rev_index] += 0.05
         acc_other = initial_acceleration(system, 0.0, x_other, v_other)
         _step(system, coeffs, h, x_other, v_other, acc_other, acc_other.copy(), cache)
     else:
@@ -263,7 +263,7 @@ def test_advance_records_the_predictor_history(arm_state, pose):
     arm, _, _, _ = arm_state
     system = make_arm_system(arm)
     x, v, hold, _ = seated_state(arm, pose, system)
-    system.command[:] = hold
+    system.inputs.command[:] = hold
     step = StepControl()
     coeffs = step.coefficient_array()
     units, unit = step.units_per_period(1e-3)
@@ -271,10 +271,10 @@ def test_advance_records_the_predictor_history(arm_state, pose):
     a_var = acc.copy()
     cache = make_newton_cache(x.shape[0])
     assert np.isnan(cache[5]).all()
-    stats = np.zeros(4, dtype=np.int64)
+    stats = np.zeros(N_STATS, dtype=np.int64)
     level = advance(system, coeffs, x, v, acc, a_var, 0.0, units, unit, 0, step.max_level,
                     step.error_weights(system), step.newton_tol, step.max_newton, stats, cache)
-    assert level >= 0 and stats[0] > 0
+    assert level >= 0 and stats[STAT_STEPS] > 0
     h_last = cache[5][2]
     assert unit <= h_last <= step.base_step
     assert np.isfinite(cache[4][2]).all() and not np.array_equal(cache[4][2], acc)

@@ -23,8 +23,8 @@ def test_generalized_alpha_matches_radau(pose):
     assert traj.contact_events[0] >= 3, "the scenario must contain clearance impacts"
     assert np.abs(traj.q[-1] - pose).min() > 0.02, "every joint must move"
     reference = radau_state(traj.t)
-    q_reference = reference[:, system.rev_index]
+    q_reference = reference[:, system.parameters.rev_index]
     assert np.abs(q_reference - traj.q).max() < 1e-5
     # Eccentricity of the impacting journal agrees to well below the clearance.
-    iu, iw = system.ecc_index[0]
+    iu, iw = system.parameters.ecc_index[0]
     assert np.abs(reference[:, [iu, iw]] - traj.eccentricity[:, 0, :]).max() < 0.05 * arm.clearance[0]

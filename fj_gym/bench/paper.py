@@ -130,8 +130,8 @@ def run_recorded(cases) -> list[RecordedRun]:
             if episode.done:
                 continue
             system, x, v = episode.system, episode.state.x, episode.state.v
-            n_link = system.chain.parent.shape[0]
-            rev, ecc = system.rev_index, system.ecc_index
+            n_link = system.parameters.chain.parent.shape[0]
+            rev, ecc = system.parameters.rev_index, system.parameters.ecc_index
             deflection.append(x[n_link:n_link + 6] - x[rev])
             e = np.zeros(6)
             for j in range(6):

@@ -218,7 +218,7 @@ def _profile() -> dict:
     arm = paper_arm()
     system = make_arm_system(arm)
     x, v, hold_voltage, _ = seated_state(arm, DEMO_POSE, system)
-    system.command[:] = hold_voltage
+    system.inputs.command[:] = hold_voltage
     return profile_components(system, x, v)
 
 

@@ -55,7 +55,7 @@ def _time_commit(system, x, v, acc, repeats):
     system = borrowed(system)  # as the integrator passes it
     for _ in range(repeats):
         system_commit(system, 0.0, x, v, acc)
-    return system.latch[0]
+    return system.latches.latch[0]
 
 
 @njit(cache=True)

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..integrators.genalpha import (advance, coefficient_array, generalized_alpha, initial_acceleration,
+from ..integrators.genalpha import (N_STATS, STAT_FORCED, STAT_NEWTON_ITERATIONS, STAT_REJECTED, STAT_STEPS,
+                                   advance, coefficient_array, generalized_alpha, initial_acceleration,
                                    make_newton_cache)
 from ..integrators.interface import register_system
 from .arm_system import approach_speed
@@ -45,22 +46,29 @@ H_T, H_PEN, H_RATE, H_FN, H_FT, H_EU, H_EW, H_VU, H_VW = range(9)
 HISTORY_COLUMNS = ("t", "penetration", "normal_rate", "normal_force", "friction_force", "e_u", "e_w",
                    "v_u", "v_w")
 
-JournalSystem = namedtuple("JournalSystem", [
-    "mass",            # (1,) kg
-    "clearance",       # (1,) c = R_B − R_J [m]
-    "journal_radius",  # (1,) R_J [m]
+# The journal groups its arrays as the arm does (parameters, latches), so the arm's
+# `approach_speed` reads both.
+JournalParameters = namedtuple("JournalParameters", [
+    "mass",               # (1,) kg
+    "clearance",          # (1,) c = R_B − R_J [m]
+    "journal_radius",     # (1,) R_J [m]
     "contact_stiffness",  # (1,) K [N/m^1.5]
-    "chi",             # (1,) hysteresis factor χ [-]
-    "friction",        # (4,) μ_s, μ_d, v_s [m/s], v_d [m/s]
-    "approach_floor",  # (1,) floor of the latched approach speed [m/s]
+    "chi",                # (1,) hysteresis factor χ [-]
+    "friction",           # (4,) μ_s, μ_d, v_s [m/s], v_d [m/s]
+    "approach_floor",     # (1,) floor of the latched approach speed [m/s]
+])
+JournalLatches = namedtuple("JournalLatches", [
     "latch",           # (1,) latched δ̇⁽⁻⁾ [m/s]; 0 = not in contact
     "pre_rate",        # (1,) normal rate of the last accepted state [m/s]
     "contact_events",  # (1,) int64, number of contact onsets
     "peak_force",      # (1,) largest accepted-step F_N [N]
     "onset_latch",     # (1,) the latch value set at the last contact onset [m/s]
-    "history",         # (capacity, 9) accepted-step record, columns HISTORY_COLUMNS
-    "n_history",       # (1,) int64, accepted steps seen (rows written = min(n, capacity))
 ])
+JournalHistory = namedtuple("JournalHistory", [
+    "rows",   # (capacity, 9) accepted-step record, columns HISTORY_COLUMNS
+    "count",  # (1,) int64, accepted steps seen (rows written = min(count, capacity))
+])
+JournalSystem = namedtuple("JournalSystem", ["parameters", "latches", "history"])
 
 
 def contact_law_id(law) -> int:
@@ -94,15 +102,16 @@ def journal_system(mass: float, stiffness: float, restitution: float, law=LANKAR
     friction = np.array(friction, dtype=float)
     if friction.shape != (4,) or not (0 <= friction[1] <= friction[0]) or not (0 < friction[2] < friction[3]):
         raise ValueError("friction: need (mu_s, mu_d, v_s, v_d) with 0 <= mu_d <= mu_s and 0 < v_s < v_d")
-    return JournalSystem(
+    parameters = JournalParameters(
         mass=np.array([float(mass)]), clearance=np.array([float(clearance)]),
         journal_radius=np.array([float(journal_radius)]), contact_stiffness=np.array([float(stiffness)]),
         chi=np.array([hysteresis_factor(float(restitution), law_id)]), friction=friction,
-        approach_floor=np.array([float(approach_floor)]), latch=np.zeros(1), pre_rate=np.zeros(1),
-        contact_events=np.zeros(1, dtype=np.int64), peak_force=np.zeros(1), onset_latch=np.zeros(1),
-        history=np.zeros((max(int(history_capacity), 1), len(HISTORY_COLUMNS))),
-        n_history=np.zeros(1, dtype=np.int64),
-    )
+        approach_floor=np.array([float(approach_floor)]))
+    latches = JournalLatches(latch=np.zeros(1), pre_rate=np.zeros(1), contact_events=np.zeros(1, dtype=np.int64),
+                             peak_force=np.zeros(1), onset_latch=np.zeros(1))
+    history = JournalHistory(rows=np.zeros((max(int(history_capacity), 1), len(HISTORY_COLUMNS))),
+                             count=np.zeros(1, dtype=np.int64))
+    return JournalSystem(parameters=parameters, latches=latches, history=history)
 
 
 @njit(cache=True)
@@ -112,9 +121,10 @@ def journal_contact(system, x, v, jac_pos, jac_vel):
     Uses the arm's approach_speed (latched value, or the floored pre-step rate
     before the latch is set). jac_pos / jac_vel (3, 3) are filled in.
     """
-    fr = system.friction
-    return clearance_force(x[:2], v[:2], 0.0, system.clearance[0], system.journal_radius[0],
-                           system.contact_stiffness[0], system.chi[0], approach_speed(system, 0),
+    parameters = system.parameters
+    fr = parameters.friction
+    return clearance_force(x[:2], v[:2], 0.0, parameters.clearance[0], parameters.journal_radius[0],
+                           parameters.contact_stiffness[0], parameters.chi[0], approach_speed(system, 0),
                            fr[0], fr[1], fr[2], fr[3], jac_pos, jac_vel)
 
 
@@ -123,8 +133,8 @@ def _journal_residual(system, t, x, v, acc):
     jac_v = np.empty((3, 3))
     q_gen, f_n, f_t, pen, rate_n, slip = journal_contact(system, x, v, jac_p, jac_v)
     residual = np.empty(2)
-    residual[0] = system.mass[0] * acc[0] - q_gen[0]
-    residual[1] = system.mass[0] * acc[1] - q_gen[1]
+    residual[0] = system.parameters.mass[0] * acc[0] - q_gen[0]
+    residual[1] = system.parameters.mass[0] * acc[1] - q_gen[1]
     return residual
 
 
@@ -134,7 +144,7 @@ def _journal_matrix(system, t, x, v, acc, beta_prime, gamma_prime):
     journal_contact(system, x, v, jac_p, jac_v)
     matrix = np.zeros((2, 2))
     for a in range(2):
-        matrix[a, a] = system.mass[0]
+        matrix[a, a] = system.parameters.mass[0]
         for b in range(2):
             # K_t = −∂Q/∂e, C_t = −∂Q/∂ė (clearance_force zeroes them out of contact)
             matrix[a, b] -= beta_prime * jac_p[a, b] + gamma_prime * jac_v[a, b]
@@ -147,22 +157,24 @@ def _journal_commit(system, t, x, v, acc):
     # Same order as _arm_commit: the state is evaluated with the approach
     # speed in force during the step, then the latch is updated.
     q_gen, f_n, f_t, pen, rate_n, slip = journal_contact(system, x, v, jac_p, jac_v)
+    latches = system.latches
     if pen > 0.0:
-        if system.latch[0] == 0.0:
-            system.latch[0] = max(system.pre_rate[0], system.approach_floor[0])
-            system.contact_events[0] += 1
-            system.onset_latch[0] = system.latch[0]
-        if f_n > system.peak_force[0]:
-            system.peak_force[0] = f_n
+        if latches.latch[0] == 0.0:
+            latches.latch[0] = max(latches.pre_rate[0], system.parameters.approach_floor[0])
+            latches.contact_events[0] += 1
+            latches.onset_latch[0] = latches.latch[0]
+        if f_n > latches.peak_force[0]:
+            latches.peak_force[0] = f_n
     else:
-        system.latch[0] = 0.0
-    system.pre_rate[0] = rate_n
-    row = system.n_history[0]
-    if row < system.history.shape[0]:
-        h = system.history
+        latches.latch[0] = 0.0
+    latches.pre_rate[0] = rate_n
+    history = system.history
+    row = history.count[0]
+    if row < history.rows.shape[0]:
+        h = history.rows
         h[row, 0], h[row, 1], h[row, 2], h[row, 3], h[row, 4] = t, pen, rate_n, f_n, f_t
         h[row, 5], h[row, 6], h[row, 7], h[row, 8] = x[0], x[1], v[0], v[1]
-    system.n_history[0] = row + 1
+    history.count[0] = row + 1
     return None
 
 
@@ -183,7 +195,7 @@ def _run_impact(system, coeffs, x, v, acc, a_var, units_per_base, unit, n_base_m
                         level, max_level, error_atol, newton_tol, max_iter, stats, cache)
         if level < 0:
             return k + 1, -1
-        if separated_at < 0 and system.contact_events[0] > 0 and system.latch[0] == 0.0:
+        if separated_at < 0 and system.latches.contact_events[0] > 0 and system.latches.latch[0] == 0.0:
             separated_at = k
         if separated_at >= 0 and k - separated_at >= tail_base_steps:
             return k + 1, 0
@@ -295,17 +307,17 @@ def simulate_impact(mass: float, stiffness: float, restitution: float, approach_
     acc = initial_acceleration(system, 0.0, x, v)
     a_var = acc.copy()
     # the first accepted step's "start of step" normal rate
-    system.pre_rate[0] = float(v @ d)
+    system.latches.pre_rate[0] = float(v @ d)
     coeffs = coefficient_array(generalized_alpha(rho_inf))
     units_per_base = 1 << max_level
     unit = base_step / units_per_base
     error_atol = np.full(2, float(atol))
-    stats = np.zeros(4, dtype=np.int64)
+    stats = np.zeros(N_STATS, dtype=np.int64)
     n_taken, status = _run_impact(system, coeffs, x, v, acc, a_var, units_per_base, unit, n_base_max,
                                   tail_base_steps, max_level, error_atol, float(newton_tol), int(max_iter), stats,
                                   make_newton_cache(2))
-    rows = int(min(system.n_history[0], system.history.shape[0]))
-    hist = system.history[:rows].copy()
+    rows = int(min(system.history.count[0], system.history.rows.shape[0]))
+    hist = system.history.rows[:rows].copy()
     finite = bool(np.all(np.isfinite(hist)) and np.all(np.isfinite(x)) and np.all(np.isfinite(v)))
     # prepend the initial state (t = 0, free flight)
     first = np.array([[0.0, -initial_gap, approach_speed, 0.0, 0.0, *((clearance - initial_gap) * d),
@@ -333,13 +345,14 @@ def simulate_impact(mass: float, stiffness: float, restitution: float, approach_
         restitution=exit_speed / approach_speed,
         restitution_first_open=first_open_speed / approach_speed,
         approach_speed=float(approach_speed), exit_speed=exit_speed,
-        latched_approach_speed=float(system.onset_latch[0]),
+        latched_approach_speed=float(system.latches.onset_latch[0]),
         contact_time=t_sep - t_on, t_onset=t_on, t_separation=t_sep,
-        peak_force=float(system.peak_force[0]), max_penetration=float(pen.max()),
-        steps=int(stats[0]), rejected_steps=int(stats[1]), newton_iterations=int(stats[2]),
-        forced_acceptances=int(stats[3]), contact_steps=contact_steps,
+        peak_force=float(system.latches.peak_force[0]), max_penetration=float(pen.max()),
+        steps=int(stats[STAT_STEPS]), rejected_steps=int(stats[STAT_REJECTED]),
+        newton_iterations=int(stats[STAT_NEWTON_ITERATIONS]), forced_acceptances=int(stats[STAT_FORCED]),
+        contact_steps=contact_steps,
         min_step=float(steps_dt.min()) if steps_dt.size else nan,
-        contact_events=int(system.contact_events[0]), finite=finite, status=int(status), history=hist,
+        contact_events=int(system.latches.contact_events[0]), finite=finite, status=int(status), history=hist,
     )
 
 

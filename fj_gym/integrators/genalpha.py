@@ -37,6 +37,10 @@ DriveStorage = namedtuple("DriveStorage", ["links", "factors", "kind"])
 # NewtonCache.info fields and NewtonCache.work rows.
 INFO_BETA, INFO_GAMMA, INFO_LAST_STEP, INFO_ETA, INFO_ETA_STOPS = range(5)
 WORK_DELTA, WORK_SOLVE, WORK_LAST_ACC = range(3)
+# Fields of the int64 statistics `advance` accumulates: accepted steps, rejected steps, Newton
+# iterations, steps accepted at the finest level with the error over tolerance.
+STAT_STEPS, STAT_REJECTED, STAT_NEWTON_ITERATIONS, STAT_FORCED = range(4)
+N_STATS = 4
 
 
 def generalized_alpha(rho_inf: float = 0.8) -> Coefficients:
@@ -304,11 +308,12 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     (Zienkiewicz & Xie 1991), e_i = h²|β − ⅙||ẍ_{n+1} − ẍ_n|, is weighted by
     error_atol (inf = not controlled). A step with max e_i/atol_i > 1, or whose
     Newton iteration fails, is retried at half the step; at max_level it is
-    accepted anyway (counted in stats[3]) unless Newton failed (returns -1).
+    accepted anyway (counted in stats[STAT_FORCED]) unless Newton failed (returns -1).
 
-    stats (int64[4]) accumulates accepted steps, rejected steps, Newton
-    iterations and error-forced acceptances. Returns the new level, or −1 on
-    failure (non-convergence at the finest step or a non-finite state).
+    stats (int64[N_STATS]) accumulates accepted steps (stats[STAT_STEPS]), rejected steps
+    (STAT_REJECTED), Newton iterations (STAT_NEWTON_ITERATIONS) and error-forced acceptances
+    (STAT_FORCED). Returns the new level, or −1 on failure (non-convergence at the finest
+    step or a non-finite state).
     cache: a make_newton_cache() tuple kept by the caller across calls (it
     carries the Newton factor and the predictor's history from step to step).
     """
@@ -333,7 +338,7 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         t_new = t_start + (k + span) * unit
         ok, iterations = genalpha_step(system, coeffs, t_new, h, state_x, state_v, state_acc, state_a,
                                        newton_tol, max_iter, x_new, v_new, acc_new, a_new, cache)
-        stats[2] += iterations
+        stats[STAT_NEWTON_ITERATIONS] += iterations
         error = 0.0
         if ok:
             factor = h * h * lte_factor
@@ -342,13 +347,13 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
                 if e > error:
                     error = e
         if (not ok or error > 1.0) and level < max_level:
-            stats[1] += 1
+            stats[STAT_REJECTED] += 1
             level += 1
             continue
         if not ok:
             return -1
         if error > 1.0:
-            stats[3] += 1
+            stats[STAT_FORCED] += 1
         system_commit(system, t_new, x_new, v_new, acc_new)
         cache.work[WORK_LAST_ACC][:] = state_acc  # history for the predictor of the next step
         cache.info[INFO_LAST_STEP] = h
@@ -356,7 +361,7 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         state_v[:] = v_new
         state_acc[:] = acc_new
         state_a[:] = a_new
-        stats[0] += 1
+        stats[STAT_STEPS] += 1
         k += span
         # Coarsen when the error is well below tolerance and the new step
         # would start on its own grid (LTE ∝ h³: doubling multiplies it by 8).

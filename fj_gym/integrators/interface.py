@@ -1,6 +1,7 @@
 """The contract between the generic integrator and the systems it integrates.
 
-A system is a namedtuple of plain arrays describing
+A system is a namedtuple of plain arrays (or of named groups of them)
+describing
 
     M(x) ẍ = F(t, x, ẋ)
 

@@ -57,13 +57,13 @@ def simulate_radau(arm, duration, voltage=None, q0=None, rtol=1e-9, atol=1e-12, 
     """
     system = make_arm_system(arm, VOLTAGE_INPUT)
     x0, v0, hold_voltage, _ = seated_state(arm, q0, system)
-    system.command[:] = hold_voltage if voltage is None else voltage
+    system.inputs.command[:] = hold_voltage if voltage is None else voltage
     n = x0.shape[0]
-    clear_joints = [j for j in range(6) if system.ecc_index[j, 0] >= 0]
+    clear_joints = [j for j in range(6) if system.parameters.ecc_index[j, 0] >= 0]
 
     def rhs(t, y):
         if step_function is not None:
-            system.command[:] = step_function(t)
+            system.inputs.command[:] = step_function(t)
         x, v = y[:n], y[n:]
         return np.concatenate([v, acceleration(system, t, x, v)])
 
@@ -71,10 +71,10 @@ def simulate_radau(arm, duration, voltage=None, q0=None, rtol=1e-9, atol=1e-12, 
         return first_order_jacobian(system, t, y[:n], y[n:])
 
     def make_event(j):
-        iu, iw = system.ecc_index[j]
+        iu, iw = system.parameters.ecc_index[j]
 
         def event(t, y):
-            return np.hypot(y[iu], y[iw]) - system.clearance[j]
+            return np.hypot(y[iu], y[iw]) - system.parameters.clearance[j]
         event.terminal = True
         return event
 
@@ -86,7 +86,7 @@ def simulate_radau(arm, duration, voltage=None, q0=None, rtol=1e-9, atol=1e-12, 
         # Only the crossing that changes a joint's contact state counts:
         # onset (upward) for an open joint, separation (downward) in contact.
         for k, j in enumerate(clear_joints):
-            events[k].direction = -1.0 if system.latch[j] > 0 else 1.0
+            events[k].direction = -1.0 if system.latches.latch[j] > 0 else 1.0
         sol = solve_ivp(rhs, (t, duration), y, method="Radau", rtol=rtol, atol=atol, events=events, jac=jacobian,
                         dense_output=True, max_step=max_step)
         if sol.status < 0:
@@ -99,13 +99,13 @@ def simulate_radau(arm, duration, voltage=None, q0=None, rtol=1e-9, atol=1e-12, 
             x, v = y[:n], y[n:]
             for k, j in enumerate(clear_joints):
                 if sol.t_events[k].size:
-                    iu, iw = system.ecc_index[j]
+                    iu, iw = system.parameters.ecc_index[j]
                     radius = np.hypot(x[iu], x[iw])
                     rate = (x[iu] * v[iu] + x[iw] * v[iw]) / radius
-                    if system.latch[j] > 0:
-                        system.latch[j] = 0.0
+                    if system.latches.latch[j] > 0:
+                        system.latches.latch[j] = 0.0
                     else:
-                        system.latch[j] = max(rate, system.approach_floor[0])
+                        system.latches.latch[j] = max(rate, system.parameters.approach_floor[0])
 
     def x_at(times):
         times = np.atleast_1d(times)

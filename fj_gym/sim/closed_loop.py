@@ -20,7 +20,8 @@ from numba import njit, prange, typed
 from ..control.backstepping import ControllerGains, controller_step, initial_controller_state, make_nominal_model
 from ..dynamics.arm_system import (VOLTAGE_INPUT, drive_links, make_arm_system, normal_forces_into, spring_torque,
                                    tool_position)
-from ..integrators.genalpha import make_newton_cache, advance, initial_acceleration
+from ..integrators.genalpha import (N_STATS, STAT_REJECTED, STAT_STEPS, advance, initial_acceleration,
+                                   make_newton_cache)
 from .initial import seated_state
 from .stepping import StepControl, positive_period, whole_multiple
 
@@ -100,8 +101,8 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
     unit = state.reals[UNIT]
     units_per_tick = state.ints[UNITS_PER_TICK]
     ticks_per_output = state.ints[TICKS_PER_OUTPUT]
-    n_link = system.chain.parent.shape[0]
-    rev = system.rev_index
+    n_link = system.parameters.chain.parent.shape[0]
+    rev = system.parameters.rev_index
     n_ticks = xd.shape[0] - 1
     last = min(tick_end, n_ticks + 1)
     for tick in range(counters[TICK], last):
@@ -141,7 +142,7 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
         if (not finite or worst > state.reals[DIVERGENCE] or counters[BREACH] >= BARRIER_BREACH_TICKS
                 or not weights_ok):
             return _diverge(state, tick * dt)
-        system.command[:] = voltage
+        system.inputs.command[:] = voltage
         if tick == 0:
             acc[:] = initial_acceleration(system, 0.0, x, v)
             a_var[:] = acc
@@ -270,7 +271,7 @@ def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains |
     n = x.shape[0]
     state = LoopState(
         x=x.copy(), v=v.copy(), acc=np.zeros(n), a_var=np.zeros(n), controller=initial_controller_state(),
-        newton_cache=make_newton_cache(n, drive_links(system)), stats=np.zeros(4, dtype=np.int64),
+        newton_cache=make_newton_cache(n, drive_links(system)), stats=np.zeros(N_STATS, dtype=np.int64),
         counters=np.zeros(5, dtype=np.int64), reals=np.array([control_period, unit, step.newton_tol,
                                                                 DIVERGENCE_LIMIT_RAD, -1.0]),
         ints=np.array([units_per_tick, ticks_per_output, step.max_level, step.max_newton], dtype=np.int64),
@@ -314,17 +315,18 @@ def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTraj
     state, system = episode.state, episode.system
     row = episode.rows
     rows = state.out_rows[:row].copy()
-    count = min(int(system.event_count[0]), system.event_log.shape[0])
+    latches = system.latches
+    count = min(int(latches.event_count[0]), latches.event_log.shape[0])
     diags = state.out_diag[:row].copy()
     return ClosedLoopTrajectory(
         t=state.out_t[:row].copy(), q=state.out_q[:row].copy(), q_dot=state.out_q_dot[:row].copy(),
         x_d=state.xd[rows], spring_torque=state.out_tau[:row].copy(), tau_pre=state.tau_pre[rows],
         voltage=state.out_voltage[:row].copy(), current=state.out_current[:row].copy(),
         normal_force=state.out_force[:row].copy(), tool_position=state.out_tool[:row].copy(), diagnostics=diags,
-        contact_events=system.contact_events.copy(), contact_onsets=system.event_log[:count].copy(),
-        peak_contact_force=system.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
+        contact_events=latches.contact_events.copy(), contact_onsets=latches.event_log[:count].copy(),
+        peak_contact_force=latches.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
         diverged=episode.diverged, diverged_at_s=episode.diverged_at_s,
-        steps=int(state.stats[0]), rejected_steps=int(state.stats[1]), wall_s=wall_s)
+        steps=int(state.stats[STAT_STEPS]), rejected_steps=int(state.stats[STAT_REJECTED]), wall_s=wall_s)
 
 
 def simulate_closed_loop(plant_arm, nominal_arm, reference, q0, pid_gains=None, gains: ControllerGains | None = None,

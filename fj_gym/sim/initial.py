@@ -25,15 +25,16 @@ def seated_state(arm, q0=None, system=None, iterations: int = 4):
         raise ValueError(f"q0: expected 6 finite joint angles, got {q0!r}")
     if system is None:
         system = make_arm_system(arm)
-    n_link = system.chain.parent.shape[0]
+    parameters, latches = system.parameters, system.latches
+    n_link = parameters.chain.parent.shape[0]
     x = np.zeros(n_link + 12)
     v = np.zeros(n_link + 12)
-    x[system.rev_index] = q0
+    x[parameters.rev_index] = q0
     zero = np.zeros(n_link)
     for _ in range(iterations):
-        load = rnea(system.chain, x[:n_link], zero, zero, system.gravity, -1, _ZERO3, _ZERO3)
+        load = rnea(parameters.chain, x[:n_link], zero, zero, parameters.gravity, -1, _ZERO3, _ZERO3)
         for j in range(6):
-            iu, iw = system.ecc_index[j]
+            iu, iw = parameters.ecc_index[j]
             if iu < 0:
                 continue
             g_e = np.array([load[iu], load[iw]])
@@ -41,19 +42,19 @@ def seated_state(arm, q0=None, system=None, iterations: int = 4):
             # Round-off loads (joint 1's vertical axis carries ~1e-16 N) leave the journal centred.
             if magnitude <= 1e-9:
                 continue
-            depth = (magnitude / system.contact_stiffness[j]) ** (2.0 / 3.0)
-            x[[iu, iw]] = -(system.clearance[j] + depth) * g_e / magnitude
-    load = rnea(system.chain, x[:n_link], zero, zero, system.gravity, -1, _ZERO3, _ZERO3)
-    gravity_torque = load[system.rev_index]
-    x[n_link:n_link + 6] = q0 + gravity_torque / system.stiffness
-    current = gravity_torque / system.torque_constant
+            depth = (magnitude / parameters.contact_stiffness[j]) ** (2.0 / 3.0)
+            x[[iu, iw]] = -(parameters.clearance[j] + depth) * g_e / magnitude
+    load = rnea(parameters.chain, x[:n_link], zero, zero, parameters.gravity, -1, _ZERO3, _ZERO3)
+    gravity_torque = load[parameters.rev_index]
+    x[n_link:n_link + 6] = q0 + gravity_torque / parameters.stiffness
+    current = gravity_torque / parameters.torque_constant
     v[n_link + 6:] = current
     # Seated journals are in contact from t = 0; no approach speed is known,
     # so the latch starts at its floor.
     initial_contact = contact_state(system, x, v)
     for j in range(6):
-        iu, iw = system.ecc_index[j]
-        if iu >= 0 and np.hypot(x[iu], x[iw]) > system.clearance[j]:
-            system.latch[j] = system.approach_floor[0]
-            system.peak_force[j] = max(system.peak_force[j], initial_contact[j, 0])
-    return x, v, system.resistance * current, gravity_torque
+        iu, iw = parameters.ecc_index[j]
+        if iu >= 0 and np.hypot(x[iu], x[iw]) > parameters.clearance[j]:
+            latches.latch[j] = parameters.approach_floor[0]
+            latches.peak_force[j] = max(latches.peak_force[j], initial_contact[j, 0])
+    return x, v, parameters.resistance * current, gravity_torque

@@ -9,7 +9,8 @@ from numba import njit
 
 from ..dynamics.arm_system import (TORQUE_INPUT, VOLTAGE_INPUT, contact_state, make_arm_system, tool_position,
                                    spring_torque)
-from ..integrators.genalpha import make_newton_cache, advance, initial_acceleration
+from ..integrators.genalpha import (N_STATS, STAT_NEWTON_ITERATIONS, STAT_REJECTED, STAT_STEPS, advance,
+                                   initial_acceleration, make_newton_cache)
 from .initial import seated_state
 from .stepping import StepControl, positive_period, whole_multiple
 
@@ -62,7 +63,7 @@ def run_open_loop(system, coeffs, x, v, inputs, units_per_tick, unit, ticks_per_
                   error_atol, newton_tol, max_newton):
     """Compiled loop: zero-order-hold inputs per control tick, recorded every ticks_per_output."""
     n = x.shape[0]
-    n_link = system.chain.parent.shape[0]
+    n_link = system.parameters.chain.parent.shape[0]
     n_ticks = inputs.shape[0]
     n_out = n_ticks // ticks_per_output + 1
     times = np.zeros(n_out)
@@ -71,17 +72,18 @@ def run_open_loop(system, coeffs, x, v, inputs, units_per_tick, unit, ticks_per_
     taus = np.zeros((n_out, 6))
     contacts = np.zeros((n_out, 6, 4))
     tools = np.zeros((n_out, 3))
-    system.command[:] = inputs[0]
+    system.inputs.command[:] = inputs[0]
     acc = initial_acceleration(system, 0.0, x, v)
     a_var = acc.copy()
-    stats = np.zeros(4, dtype=np.int64)
-    cache = make_newton_cache(n, system.rev_index)  # its drive rows are condensed (drive_links)
+    stats = np.zeros(N_STATS, dtype=np.int64)
+    cache = make_newton_cache(n, system.parameters.rev_index)  # its drive rows are condensed (drive_links)
     _record(system, x, v, n_link, 0, 0.0, times, xs, vs, taus, contacts, tools)
     row = 1
     level = 0
     failed = False
     for tick in range(n_ticks):
-        system.command[:] = inputs[tick]
+        # Through the system: a local alias of the command array makes this loop ~10% slower.
+        system.inputs.command[:] = inputs[tick]
         level = advance(system, coeffs, x, v, acc, a_var, tick * units_per_tick * unit, units_per_tick, unit,
                         level, max_level, error_atol, newton_tol, max_newton, stats, cache)
         if level < 0:
@@ -205,16 +207,18 @@ def simulate_open_loop(arm, duration: float, voltage=None, torque=None, q0=None,
         system, step.coefficient_array(), x.copy(), v.copy(), inputs, units_per_tick, unit, ticks_per_output,
         step.max_level, step.error_weights(system), step.newton_tol, step.max_newton)
     wall = time.perf_counter() - started
-    n_link = system.chain.parent.shape[0]
+    parameters, latches = system.parameters, system.latches
+    n_link = parameters.chain.parent.shape[0]
     ecc = np.zeros((len(times), 6, 2))
     for j in range(6):
-        if system.ecc_index[j, 0] >= 0:
-            ecc[:, j, :] = xs[:, system.ecc_index[j]]
+        if parameters.ecc_index[j, 0] >= 0:
+            ecc[:, j, :] = xs[:, parameters.ecc_index[j]]
     return Trajectory(
-        t=times, q=xs[:, system.rev_index], q_dot=vs[:, system.rev_index], eccentricity=ecc,
+        t=times, q=xs[:, parameters.rev_index], q_dot=vs[:, parameters.rev_index], eccentricity=ecc,
         theta=xs[:, n_link:n_link + 6], theta_dot=vs[:, n_link:n_link + 6], current=vs[:, n_link + 6:],
         spring_torque=taus, normal_force=contacts[:, :, 0], friction_force=contacts[:, :, 1],
-        penetration=contacts[:, :, 2], tool_position=tools, contact_events=system.contact_events.copy(),
-        contact_onsets=system.event_log[:min(int(system.event_count[0]), system.event_log.shape[0])].copy(),
-        peak_contact_force=system.peak_force.copy(), steps=int(stats[0]), rejected_steps=int(stats[1]),
-        newton_iterations=int(stats[2]), failed=bool(failed), wall_s=wall, x=xs, v=vs)
+        penetration=contacts[:, :, 2], tool_position=tools, contact_events=latches.contact_events.copy(),
+        contact_onsets=latches.event_log[:min(int(latches.event_count[0]), latches.event_log.shape[0])].copy(),
+        peak_contact_force=latches.peak_force.copy(), steps=int(stats[STAT_STEPS]),
+        rejected_steps=int(stats[STAT_REJECTED]), newton_iterations=int(stats[STAT_NEWTON_ITERATIONS]),
+        failed=bool(failed), wall_s=wall, x=xs, v=vs)

@@ -79,12 +79,12 @@ class StepControl:
 
     def error_weights(self, system) -> np.ndarray:
         """Per-coordinate absolute tolerances (inf = not error-controlled)."""
-        n_link = system.chain.parent.shape[0]
+        n_link = system.parameters.chain.parent.shape[0]
         weights = np.full(n_link + 12, np.inf)
         weights[: n_link + 6] = self.atol_angle
         for j in range(6):
             for k in range(2):
-                index = system.ecc_index[j, k]
+                index = system.parameters.ecc_index[j, k]
                 if index >= 0:
                     weights[index] = self.atol_eccentricity
         return weights

@@ -6,11 +6,11 @@ Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results
    (0–0.5 mm) and payload (0–5 kg), each scored on the held-out validation draws of
    HELD_OUT scenarios it never trained on, proposing gains in **one evaluation** per draw;
    against (a) the best single constant gain vector for all of them (CMA-ES on the mean of their
-   training-set costs, `--tuner-budget` evaluations), (b) `afsa-adaptive` and `cmaes` run from
+   training-set costs, `--constant-budget` evaluations), (b) `afsa-adaptive` and `cmaes` run from
    scratch per scenario (`--tuner-budget` evaluations each), and the paper's gains.
 2. **Gain scheduler**: `--seeds` PPO policies in scheduling mode (gains change every
    `--segment-s`), trained on the training draws of `--scenario`, scored on its held-out draws
-   against the best constant gains of that scenario (CMA-ES, `--tuner-budget` evaluations).
+   against the best constant gains of that scenario (CMA-ES, `--constant-budget` evaluations).
 3. **Learning curves**: mean validated J of the deterministic policy on the first
    `--curve-draws` held-out draws against timesteps, median and IQR band over the seeds, with the
    best constant gains on the same draws as a line.
@@ -21,7 +21,8 @@ their difference exceeds twice the validation SE. Per-run artefacts (models, log
 the bench itself: `fj-bench run paper --tuners ppo-tuner --out results/bench/paper` then
 `fj-bench report results/bench/paper`.
 
-Full run (about 5 h on this 2-core machine; see docs/rl.md)::
+Full run (about 4 h on this 2-core machine; see docs/rl.md); every finished unit (a training
+seed, a tuner run, a scoring) is kept in `--work/units/`, so rerunning the command resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
 
@@ -106,19 +107,56 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int) -> d
 
 
 # ----------------------------------------------------------------- the study
+def cached_unit(work: Path, name: str, compute):
+    """`compute()`'s JSON result, kept in `work/units/<name>.json`: a rerun skips finished units.
+
+    The study takes hours; each training seed, tuner run and scoring is one unit, written
+    atomically when it ends, so an interrupted study resumes where it stopped.
+    """
+    path = work / "units" / f"{name}.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    value = json.loads(json.dumps(compute(), default=str))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    scratch = path.with_suffix(".tmp")
+    scratch.write_text(json.dumps(value, indent=1) + "\n")
+    scratch.replace(path)
+    return value
+
+
+#: the settings a finished unit depends on; a `--work` folder holds units of one setting only
+UNIT_SETTINGS = ("algo", "scenario", "amortized_timesteps", "scheduler_timesteps", "segment_s", "n_envs",
+                 "tuner_budget", "constant_budget", "eval_draws", "curve_draws", "eval_every")
+
+
+def check_work_settings(work: Path, args) -> None:
+    """Record the unit settings in `work/units/settings.json`; refuse a folder made with others."""
+    settings = {name: getattr(args, name) for name in UNIT_SETTINGS}
+    path = work / "units" / "settings.json"
+    if path.exists():
+        stored = json.loads(path.read_text())
+        changed = sorted(name for name in settings if stored.get(name) != settings[name])
+        if changed:
+            raise SystemExit(f"rl_study: --work {work} holds units made with other {', '.join(changed)}; "
+                             "pass those settings again or a fresh --work")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(settings, indent=1) + "\n")
+
+
 def run_study(args) -> dict:
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
 
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
+    check_work_settings(work, args)
     seeds = list(range(args.seeds))
     held_out = held_out_scenarios(args.scenario)
     draws = range(args.eval_draws)
     record: dict = {"args": vars(args), "amortized": [], "scheduler": [], "constants": {}, "per_scenario": []}
 
     # 1. amortized policies
-    for seed in seeds:
+    def amortized(seed):
         out = work / f"amortized-{args.algo}-{seed}"
         config = TrainConfig(algo=args.algo, mode="tuning", out=str(out), seed=seed,
                              timesteps=args.amortized_timesteps, n_envs=args.n_envs,
@@ -128,31 +166,39 @@ def run_study(args) -> dict:
         summary = train(config)
         rows = evaluate_predictor(NormalizedPolicy.load(out), held_out, seeds=(seed,), draws=draws,
                                   extra={"train_wall_s": summary["train_wall_s"]})
-        record["amortized"].append({"seed": seed, "summary": summary, "rows": rows})
+        return {"seed": seed, "summary": summary, "rows": rows}
+
+    for seed in seeds:
+        record["amortized"].append(cached_unit(work, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
 
     # 2. the best single constant gains for all held-out scenarios, and per-scenario tuners from scratch
-    constants = []
-    for seed in seeds:
-        tuned = tune_constant(held_out, "cmaes", args.tuner_budget, seed)
-        rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), held_out, seeds=(seed,),
+    def constant(scenarios, seed):
+        tuned = tune_constant(scenarios, "cmaes", args.constant_budget, seed)
+        rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), scenarios, seeds=(seed,),
                                   draws=draws, kind="reference", evaluations=tuned["evaluations"])
-        constants.append({"seed": seed, "tuned": tuned, "rows": rows})
-    record["constants"]["amortized"] = constants
-    for scenario in held_out:
+        return {"seed": seed, "tuned": tuned, "rows": rows}
+
+    def per_scenario(scenario, tuner, seed):
+        tuned = tune_constant([scenario], tuner, args.tuner_budget, seed)
+        row = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), tuner), [scenario], seeds=(seed,),
+                                 draws=draws, kind="tuner", budget=args.tuner_budget,
+                                 evaluations=tuned["evaluations"])[0]
+        return {"tuner": tuner, "seed": seed, "tuned": tuned, "row": row}
+
+    record["constants"]["amortized"] = [cached_unit(work, f"constant-held-out-{seed}",
+                                                    lambda: constant(held_out, seed)) for seed in seeds]
+    for index, scenario in enumerate(held_out):
         for tuner in args.per_scenario_tuners:
             for seed in seeds:
-                tuned = tune_constant([scenario], tuner, args.tuner_budget, seed)
-                row = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), tuner), [scenario], seeds=(seed,),
-                                         draws=draws, kind="tuner", budget=args.tuner_budget,
-                                         evaluations=tuned["evaluations"])[0]
-                record["per_scenario"].append({"tuner": tuner, "seed": seed, "tuned": tuned, "row": row})
-    paper = evaluate_predictor(ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws,
-                               kind="reference")
-    record["paper"] = paper
+                record["per_scenario"].append(cached_unit(
+                    work, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
+    record["paper"] = cached_unit(work, "paper-gains", lambda: evaluate_predictor(
+        ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws, kind="reference"))
 
     # 3. the gain scheduler and the best constant gains of its scenario
     schedule_env = {"scenario": args.scenario, "segment_s": args.segment_s}
-    for seed in seeds:
+
+    def scheduler(seed):
         out = work / f"scheduler-{args.algo}-{seed}"
         config = TrainConfig(algo=args.algo, mode="scheduling", out=str(out), seed=seed,
                              timesteps=args.scheduler_timesteps, n_envs=args.n_envs,
@@ -161,26 +207,25 @@ def run_study(args) -> dict:
                              eval_scenarios=[schedule_env], eval_draws=args.curve_draws, eval_every=args.eval_every,
                              progress=not args.no_progress)
         summary = train(config)
-        rows = evaluate_predictor(NormalizedPolicy.load(out), [dict(schedule_env, mode="scheduling")], seeds=(seed,),
-                                  draws=draws)
-        record["scheduler"].append({"seed": seed, "summary": summary, "rows": rows})
-    scheduler_constants = []
+        rows = evaluate_predictor(NormalizedPolicy.load(out), [dict(schedule_env, mode="scheduling")],
+                                  seeds=(seed,), draws=draws)
+        return {"seed": seed, "summary": summary, "rows": rows}
+
     for seed in seeds:
-        tuned = tune_constant([{"scenario": args.scenario}], "cmaes", args.tuner_budget, seed)
-        rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"),
-                                  [{"scenario": args.scenario}], seeds=(seed,), draws=draws, kind="reference",
-                                  evaluations=tuned["evaluations"])
-        scheduler_constants.append({"seed": seed, "tuned": tuned, "rows": rows})
-    record["constants"]["scheduler"] = scheduler_constants
+        record["scheduler"].append(cached_unit(work, f"scheduler-{args.algo}-{seed}", lambda: scheduler(seed)))
+    record["constants"]["scheduler"] = [cached_unit(work, f"constant-{args.scenario}-{seed}",
+                                                    lambda: constant([{"scenario": args.scenario}], seed))
+                                        for seed in seeds]
 
     # the constants on the learning-curve draws, for the curves' reference lines
     curve_draws = range(args.curve_draws)
-    record["curve_reference"] = {
+    record["curve_reference"] = cached_unit(work, "curve-reference", lambda: {
         "amortized": [float(np.mean([r["val_cost"] for r in evaluate_predictor(
-            ConstantGains(tuple(c["tuned"]["gains"])), held_out, draws=curve_draws)])) for c in constants],
+            ConstantGains(tuple(c["tuned"]["gains"])), held_out, draws=curve_draws)]))
+            for c in record["constants"]["amortized"]],
         "scheduler": [evaluate_predictor(ConstantGains(tuple(c["tuned"]["gains"])), [{"scenario": args.scenario}],
-                                         draws=curve_draws)[0]["val_cost"] for c in scheduler_constants],
-    }
+                                         draws=curve_draws)[0]["val_cost"] for c in record["constants"]["scheduler"]],
+    })
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
 
@@ -206,10 +251,12 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
              "(J = 1 is untuned, lower is better).", ""]
     lines += ["## Amortized tuner on held-out scenarios", "",
               f"Policy trained over clearance {RANDOMIZE['clearance_mm']} mm and payload {RANDOMIZE['payload_kg']} kg "
-              f"for {record['amortized'][0]['summary']['timesteps']} steps; constants and per-scenario tuners get "
-              f"{args['tuner_budget']} evaluations each.", "",
+              f"for {record['amortized'][0]['summary']['timesteps']} steps; the best single constant gets "
+              f"{args['constant_budget']} evaluations of the mean training J over the four scenarios, the "
+              f"per-scenario tuners {args['tuner_budget']} evaluations each (one evaluation = the scenario's "
+              "training draws).", "",
               "| scenario | amortized policy (1 evaluation) | best single constant "
-              f"({args['tuner_budget']} evaluations, once) | "
+              f"({args['constant_budget']} evaluations, once) | "
               + " | ".join(f"{t} per scenario ({args['tuner_budget']} evaluations each)"
                            for t in args["per_scenario_tuners"]) + " | paper gains | policy beats constant? |",
               "|---" * (5 + len(args["per_scenario_tuners"])) + "|"]
@@ -245,7 +292,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     se = float(np.median([c["rows"][0]["val_se"] for c in record["constants"]["scheduler"]]))
     verdict = beats(policy, constant, se)
     lines += [f"| scheduler | {fmt(policy)} | {verdict} |",
-              f"| best constant gains (CMA-ES, {args['tuner_budget']} evals) | {fmt(constant)} | |", "",
+              f"| best constant gains (CMA-ES, {args['constant_budget']} evals) | {fmt(constant)} | |", "",
               f"**Outcome**: time-varying gain scheduling {'beats' if verdict.startswith('yes') else 'does not beat'} "
               "the best fixed PID on this arm beyond twice the validation SE.", ""]
     lines += ["## Budgeted RL tuner", "",
@@ -293,7 +340,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--segment-s", type=float, default=0.1)
     parser.add_argument("--n-envs", type=int, default=8)
-    parser.add_argument("--tuner-budget", type=int, default=100)
+    parser.add_argument("--tuner-budget", type=int, default=25,
+                        help="evaluations of each per-scenario tuner run (the fj-bench `paper` plan's budget)")
+    parser.add_argument("--constant-budget", type=int, default=50,
+                        help="evaluations of CMA-ES for the best constant gains (once per seed)")
     parser.add_argument("--per-scenario-tuners", default="afsa-adaptive,cmaes")
     parser.add_argument("--eval-draws", type=int, default=64)
     parser.add_argument("--curve-draws", type=int, default=8)
@@ -310,6 +360,7 @@ def main(argv=None) -> int:
     if args.toy:
         args.seeds, args.scenario, args.amortized_timesteps, args.scheduler_timesteps = 2, "short", 64, 64
         args.n_envs, args.tuner_budget, args.eval_draws, args.curve_draws, args.eval_every = 4, 4, 2, 2, 32
+        args.constant_budget = 4
     args.per_scenario_tuners = [name for name in args.per_scenario_tuners.split(",") if name]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

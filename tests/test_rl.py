@@ -6,6 +6,7 @@ are simulated once; the rl-zoo3 line runs `short` itself (it takes registered na
 """
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -52,7 +53,7 @@ def _sb3_logs_in_tmp(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("mode", ["tuning", "scheduling"])
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
-def test_each_algorithm_trains_in_each_mode(tmp_path, algo, mode):
+def test_each_algorithm_trains_in_each_mode(tmp_path, capsys, algo, mode):
     from baselines.rl.train import train
 
     summary = train(config(tmp_path, algo, mode))
@@ -60,7 +61,10 @@ def test_each_algorithm_trains_in_each_mode(tmp_path, algo, mode):
     assert summary["timesteps"] >= STEPS[mode]
     for name in ("model.zip", "vecnormalize.pkl", "summary.json", "progress.csv", "eval_rows.jsonl"):
         assert (out / name).is_file(), name
-    assert any(path.name.startswith("events.out.tfevents") for path in out.iterdir())  # TensorBoard
+    if importlib.util.find_spec("tensorboard") is not None:  # the optional `rl` extra
+        assert any(path.name.startswith("events.out.tfevents") for path in out.iterdir())
+    else:
+        assert "tensorboard is not installed, logging to CSV only" in capsys.readouterr().err
     assert json.loads((out / "summary.json").read_text())["config"]["algo"] == algo
     policy, paper = summary["evaluation"]
     assert policy["error"] is None and paper["tuner"] == "paper-gains"

@@ -1,11 +1,24 @@
-"""Shared fixtures: the demo pose and small scenarios.
+"""Shared fixtures: the demo pose and small scenarios; `load_script` for scripts/.
 
 Imports of fj_gym happen inside the fixtures, so tests of optimizers alone
 do not load the simulator.
 """
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import pytest
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+def load_script(name: str):
+    """Import scripts/<name>.py as a module (scripts/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="session")

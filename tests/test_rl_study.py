@@ -2,20 +2,14 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
-from pathlib import Path
 
 import pytest
-
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "rl_study.py"
+from conftest import load_script
 
 
 @pytest.fixture(scope="module")
 def rl_study():
-    spec = importlib.util.spec_from_file_location("rl_study", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("rl_study")
 
 
 def test_a_finished_unit_is_not_computed_again(rl_study, tmp_path):

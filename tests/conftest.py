@@ -1,4 +1,5 @@
-"""Shared fixtures: the demo pose and small scenarios; `load_script` for scripts/.
+"""Shared fixtures: the demo pose and small scenarios; `load_script` for scripts/ and the
+minimal problem `CountingOnlyProblem`.
 
 Imports of fj_gym happen inside the fixtures, so tests of optimizers alone
 do not load the simulator.
@@ -11,6 +12,31 @@ from pathlib import Path
 import pytest
 
 SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+class CountingOnlyProblem:
+    """The minimal problem protocol (like a vector env wrapper): no cache, no unseen_mask.
+
+    Charges every row, repeats included, raises BudgetExceededError past `budget`, and returns
+    `objective(X)` with one empty info dict per row.
+    """
+
+    def __init__(self, bounds, budget, objective):
+        import numpy as np
+
+        self.bounds = np.asarray(bounds, dtype=float)
+        self.dim = self.bounds.shape[0]
+        self.budget = budget
+        self.evaluations = 0
+        self.objective = objective
+
+    def evaluate(self, X):
+        from optimizers import BudgetExceededError
+
+        if self.evaluations + len(X) > self.budget:
+            raise BudgetExceededError("over budget")
+        self.evaluations += len(X)
+        return self.objective(X), [{} for _ in range(len(X))]
 
 
 def load_script(name: str):

@@ -35,6 +35,8 @@ from fj_gym.task.scenario import make_scenario
 from optimizers import FunctionProblem
 from optimizers.interfaces import AskTellTuner
 
+from conftest import CountingOnlyProblem
+
 REPO = Path(__file__).resolve().parents[1]
 OUR_PACKAGES = ("fj_gym", "optimizers", "baselines")
 TUNERS = optimizers.available()
@@ -328,22 +330,9 @@ class _RepeatingTuner(AskTellTuner):
         pass
 
 
-class _UncachedProblem:
-    """A problem without a cache: it charges every row, repeats included, and reports no 'cached'."""
-
-    def __init__(self, bounds, budget):
-        self.bounds = np.asarray(bounds, dtype=float)
-        self.dim = self.bounds.shape[0]
-        self.budget = budget
-        self.evaluations = 0
-
-    def evaluate(self, X):
-        self.evaluations += len(X)
-        return np.ones(len(X)), [{} for _ in range(len(X))]
-
-
 def test_stall_guard_stops_a_tuner_that_repeats_points_on_a_problem_without_a_cache():
-    problem = _UncachedProblem(BOX2, budget=10**6)
+    # no cache: every repeat is charged
+    problem = CountingOnlyProblem(BOX2, budget=10**6, objective=lambda X: np.ones(len(X)))
     tuner = _RepeatingTuner(BOX2, seed=0, budget=None)
     with _TimeLimit(TIME_LIMIT_S):
         result = optimizers.minimize_problem(tuner, problem, max_stalled_batches=5)

@@ -7,6 +7,8 @@ import optimizers
 from optimizers import AskTellTuner, BudgetExceededError, FunctionProblem, minimize_problem
 from optimizers.benchmarks import sphere
 
+from conftest import CountingOnlyProblem
+
 BOX = [[-1.0, 1.0], [-2.0, 2.0]]
 
 
@@ -158,24 +160,8 @@ def test_stop_reports_budget_from_the_tuners_own_count():
     assert tuner.stop() == {"budget": 6}
 
 
-class CountingOnlyProblem:
-    """The minimal problem protocol (like a vector env wrapper): no cache, no unseen_mask."""
-
-    def __init__(self, bounds, budget):
-        self.bounds = np.asarray(bounds, dtype=float)
-        self.dim = self.bounds.shape[0]
-        self.budget = budget
-        self.evaluations = 0
-
-    def evaluate(self, X):
-        if self.evaluations + len(X) > self.budget:
-            raise BudgetExceededError("over budget")
-        self.evaluations += len(X)
-        return sphere(X), [{} for _ in range(len(X))]
-
-
 def test_loop_works_with_any_problem_exposing_the_protocol():
-    problem = CountingOnlyProblem(BOX, budget=17)
+    problem = CountingOnlyProblem(BOX, budget=17, objective=sphere)
     result = minimize_problem(make_fixed(batch=5), problem)
     assert result.evaluations == problem.evaluations == 17
     assert [e for e, _ in result.history] == list(range(1, 18))

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from .interfaces import AskTellTuner
-from .points import point_key
+from .points import point_keys
 from .problem import FunctionProblem, Result
 from .registry import make
 
@@ -94,8 +94,7 @@ def minimize_problem(tuner: AskTellTuner, problem, *, max_stalled_batches: int =
             costs, infos = problem.evaluate(batch[:keep])
             tuner.tell(batch[:keep], costs)
             new_in_batch = 0
-            for row, (cost, info) in enumerate(zip(costs, infos)):
-                key = point_key(batch[row])
+            for row, (key, cost, info) in enumerate(zip(point_keys(batch[:keep]), costs, infos)):
                 first_time = key not in evaluated_keys
                 evaluated_keys.add(key)
                 if info.get("cached", False):

@@ -21,7 +21,7 @@ their difference exceeds twice the validation SE. Per-run artefacts (models, log
 the bench itself: `fj-bench run paper --tuners ppo-tuner --out results/bench/paper` then
 `fj-bench report results/bench/paper`.
 
-Full run (about 4 h on this 2-core machine; see docs/rl.md); every finished unit (a training
+Full run (about 4.5 h on this 2-core machine; see docs/rl.md); every finished unit (a training
 seed, a tuner run, a scoring) is kept in `--work/units/`, so rerunning the command resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
@@ -79,18 +79,21 @@ class MixtureProblem:
         return getattr(self.inner, name)
 
 
-def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int) -> dict:
+def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also: dict | None = None) -> dict:
     """Best gains of `tuner` on the mean training-set J of `env_list` in `budget` evaluations.
 
     The tuner searches the unit box as in fj-bench (`UnitBoxProblem`; AFSA with the paper's
     settings the gains box); returns the incumbent's gains, its training cost, the evaluations
-    charged and the wall time.
+    charged and the wall time. `also` ({name: gains}) are fixed points evaluated on the same
+    training set afterwards (one charged evaluation each); the best of the incumbent and them
+    is returned, with its name under "source" ("tuner" for the incumbent).
     """
     import fj_gym
     import optimizers
     from fj_gym.bench.plans import NATIVE_COORDINATE_TUNERS
     from fj_gym.bench.problem_adapter import UnitBoxProblem
 
+    also = dict(also or {})
     problems = [fj_gym.TuningProblem(kwargs, budget=budget, seed=seed) for kwargs in env_list]
     try:
         problem = problems[0] if len(problems) == 1 else MixtureProblem(problems, budget)
@@ -99,8 +102,22 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int) -> d
         started = time.perf_counter()
         optimizers.minimize_problem(instance, unit_problem)
         gains, train_cost = unit_problem.incumbent_at(unit_problem.charged)
-        return {"gains": np.asarray(gains).tolist(), "train_cost": float(train_cost),
-                "evaluations": int(problem.evaluations), "wall_s": time.perf_counter() - started}
+        best = {"source": "tuner", "gains": np.asarray(gains, dtype=float).tolist(), "train_cost": float(train_cost)}
+        candidates = {"tuner": dict(best)}
+        evaluations = int(problem.evaluations)
+        if also:
+            # the same training draws (same seed), on problems of their own: the tuner's budget stays its own
+            fixed = [fj_gym.TuningProblem(kwargs, budget=len(also), seed=seed) for kwargs in env_list]
+            problems += fixed
+            points = np.array([also[name] for name in also], dtype=float)
+            costs = np.mean([inner.evaluate(points)[0] for inner in fixed], axis=0)
+            evaluations += len(also)
+            for name, cost in zip(also, costs):
+                candidates[name] = {"source": name, "gains": [float(g) for g in also[name]], "train_cost": float(cost)}
+                if cost < best["train_cost"]:
+                    best = dict(candidates[name])
+        return {**best, "candidates": candidates, "evaluations": evaluations,
+                "wall_s": time.perf_counter() - started}
     finally:
         for inner in problems:
             inner.close()
@@ -168,12 +185,12 @@ def run_study(args) -> dict:
                                   extra={"train_wall_s": summary["train_wall_s"]})
         return {"seed": seed, "summary": summary, "rows": rows}
 
-    for seed in seeds:
-        record["amortized"].append(cached_unit(work, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
 
     # 2. the best single constant gains for all held-out scenarios, and per-scenario tuners from scratch
     def constant(scenarios, seed):
-        tuned = tune_constant(scenarios, "cmaes", args.constant_budget, seed)
+        # the no-PID and paper gains are candidates too: the best constant is never worse in training than either
+        tuned = tune_constant(scenarios, "cmaes", args.constant_budget, seed,
+                              also={"no-pid": (0.0, 0.0, 0.0), "paper": (10.0, 23.0, 25.0)})
         rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), scenarios, seeds=(seed,),
                                   draws=draws, kind="reference", evaluations=tuned["evaluations"])
         return {"seed": seed, "tuned": tuned, "rows": rows}
@@ -226,6 +243,9 @@ def run_study(args) -> dict:
         "scheduler": [evaluate_predictor(ConstantGains(tuple(c["tuned"]["gains"])), [{"scenario": args.scenario}],
                                          draws=curve_draws)[0]["val_cost"] for c in record["constants"]["scheduler"]],
     })
+    # the amortized seeds last: they are the longest units, and their wall time is a result
+    for seed in seeds:
+        record["amortized"].append(cached_unit(work, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
 
@@ -254,7 +274,9 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               f"for {record['amortized'][0]['summary']['timesteps']} steps; the best single constant gets "
               f"{args['constant_budget']} evaluations of the mean training J over the four scenarios, the "
               f"per-scenario tuners {args['tuner_budget']} evaluations each (one evaluation = the scenario's "
-              "training draws).", "",
+              "training draws). The best single constant is whichever trains best of CMA-ES's incumbent, the "
+              "no-PID gains (0, 0, 0) and the paper's (10, 23, 25) (two more evaluations); per seed it was: "
+              + ", ".join(c["tuned"].get("source", "tuner") for c in record["constants"]["amortized"]) + ".", "",
               "| scenario | amortized policy (1 evaluation) | best single constant "
               f"({args['constant_budget']} evaluations, once) | "
               + " | ".join(f"{t} per scenario ({args['tuner_budget']} evaluations each)"
@@ -292,7 +314,9 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     se = float(np.median([c["rows"][0]["val_se"] for c in record["constants"]["scheduler"]]))
     verdict = beats(policy, constant, se)
     lines += [f"| scheduler | {fmt(policy)} | {verdict} |",
-              f"| best constant gains (CMA-ES, {args['constant_budget']} evals) | {fmt(constant)} | |", "",
+              f"| best constant gains (CMA-ES, {args['constant_budget']} evals, or no-PID or paper: "
+              + ", ".join(c["tuned"].get("source", "tuner") for c in record["constants"]["scheduler"])
+              + f") | {fmt(constant)} | |", "",
               f"**Outcome**: time-varying gain scheduling {'beats' if verdict.startswith('yes') else 'does not beat'} "
               "the best fixed PID on this arm beyond twice the validation SE.", ""]
     lines += ["## Budgeted RL tuner", "",
@@ -336,7 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"))
     parser.add_argument("--scenario", default="paper")
-    parser.add_argument("--amortized-timesteps", type=int, default=4_000)
+    parser.add_argument("--amortized-timesteps", type=int, default=3_584,
+                        help="28 PPO rollouts of 8 x 16 steps: about 25 min on 2 cores, under the 30 min limit")
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--segment-s", type=float, default=0.1)
     parser.add_argument("--n-envs", type=int, default=8)

@@ -33,3 +33,43 @@ def test_a_work_folder_refuses_other_settings(rl_study, tmp_path):
     changed = argparse.Namespace(**dict(vars(args), tuner_budget=args.tuner_budget + 1))
     with pytest.raises(SystemExit, match="tuner_budget"):
         rl_study.check_work_settings(tmp_path, changed)
+
+
+def synthetic_record(rl_study, policy_cost: float) -> dict:
+    """A finished study's record with made-up costs: the policy at `policy_cost`, the constant at 1.0 ± 0.01."""
+    args = vars(rl_study.build_parser().parse_args(["--seeds", "5"]))
+    args["per_scenario_tuners"] = ["afsa-adaptive", "cmaes"]
+    labels = [f"scenario {index}" for index in range(len(rl_study.HELD_OUT))]
+    rows = lambda cost: [{"scenario": label, "val_cost": cost, "val_se": 0.01} for label in labels]  # noqa: E731
+    curve = [{"timesteps": step, "val_cost": policy_cost} for step in (1000, 2000)]
+    summary = {"timesteps": 2000, "train_wall_s": 700.0, "learning_curve_wall_s": 100.0, "learning_curve": curve}
+    runs = [{"seed": seed, "summary": summary, "rows": rows(policy_cost + 0.001 * seed)} for seed in range(5)]
+    constants = [{"seed": seed, "tuned": {"source": "no-pid"}, "rows": rows(1.0)} for seed in range(5)]
+    return {"args": args, "amortized": runs, "scheduler": [dict(run, rows=rows(policy_cost)[:1]) for run in runs],
+            "constants": {"amortized": constants, "scheduler": constants},
+            "per_scenario": [{"tuner": tuner, "seed": 0, "row": row} for tuner in args["per_scenario_tuners"]
+                             for row in rows(0.97)],
+            "paper": rows(1.2), "curve_reference": {"amortized": [1.0] * 5, "scheduler": [1.0] * 5}}
+
+
+@pytest.mark.parametrize("policy_cost, verdict, wins", [(0.9, "yes (by", 4), (1.005, "no difference", 0),
+                                                        (1.1, "no, worse", 0)])
+def test_the_report_states_the_verdict_against_twice_the_se(rl_study, tmp_path, policy_cost, verdict, wins):
+    record = synthetic_record(rl_study, policy_cost)
+    text = rl_study.write_report(record, tmp_path, "curves.png").read_text()
+    assert f"on {wins} of 4 held-out scenarios" in text
+    assert text.count(verdict) == 5  # four held-out scenarios and the scheduler
+    assert "per seed it was: no-pid, no-pid, no-pid, no-pid, no-pid" in text
+    assert "median 10.0 min" in text  # training wall without the learning-curve scoring
+    rl_study.plot_curves(record, tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_the_best_constant_is_never_worse_in_training_than_its_fixed_candidates(rl_study, tiny_scenario):
+    tuned = rl_study.tune_constant([{"scenario": tiny_scenario}], "random", 2, 0,
+                                   also={"no-pid": (0.0, 0.0, 0.0), "paper": (10.0, 23.0, 25.0)})
+    costs = {name: candidate["train_cost"] for name, candidate in tuned["candidates"].items()}
+    assert set(costs) == {"tuner", "no-pid", "paper"}
+    assert tuned["train_cost"] == min(costs.values()) and tuned["source"] == min(costs, key=costs.get)
+    assert tuned["candidates"]["no-pid"]["gains"] == [0.0, 0.0, 0.0]
+    assert tuned["evaluations"] == 4

@@ -15,7 +15,9 @@ from optimizers.run import minimize_problem
 def test_afsa_paper_settings_beat_no_pid_through_the_env():
     budget = 100
     # The paper's procedure: one scenario per evaluation (K = 1), then the held-out score.
-    problem = fj_gym.TuningProblem({"scenario": "short"}, budget=budget, seed=0, scenario_set=None)
+    # 32 held-out draws resolve the margin asserted below (SE ~ 1%); 128 would only cost time
+    problem = fj_gym.TuningProblem({"scenario": "short"}, budget=budget, seed=0, scenario_set=None,
+                                   validation_size=32)
     tuner = make("afsa", bounds=problem.bounds, seed=0, budget=budget)  # 50 fish, visual 1, step 0.1
     result = minimize_problem(tuner, problem)
     untuned = CostWeights().untuned_cost()
@@ -35,7 +37,8 @@ def test_afsa_paper_settings_beat_no_pid_through_the_env():
 @pytest.mark.parametrize("name", available())
 def test_every_tuner_respects_the_budget_counted_by_tuning_problem(name, tiny_scenario):
     budget = 12
-    problem = fj_gym.TuningProblem({"scenario": tiny_scenario}, budget=budget, seed=0, train_size=2,
+    # one training draw per evaluation: the budget accounting is what is under test
+    problem = fj_gym.TuningProblem({"scenario": tiny_scenario}, budget=budget, seed=0, train_size=1,
                                    validation_size=2)
     tuner = make(name, bounds=problem.bounds, seed=1, budget=budget)
     result = minimize_problem(tuner, problem)

@@ -9,9 +9,9 @@
 # Tuning mode, amortized: a contextual bandit (one step = one 5 s closed-loop episode) over
 # scenarios whose optimum moves: clearance 0-0.5 mm in every joint and a 0-5 kg payload, drawn
 # at every reset. The observation carries the scenario's descriptor and its no-PID response, so
-# the policy can propose gains per scenario in one evaluation. 4k steps ~ 25 min on 2 cores
-# (each randomized reset also simulates the scenario's two no-PID baselines: 3 episodes a step;
-# measured 0.75 s a step on one core).
+# the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 25 min
+# on 2 cores, under the 30 min limit (each randomized reset also simulates the scenario's two
+# no-PID baselines: 3 episodes a step; measured 0.42 s a step on 2 cores).
 FlexJointClearance-v0:
   env_kwargs:
     scenario: paper
@@ -22,7 +22,7 @@ FlexJointClearance-v0:
         floor: -10.0
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   n_envs: 8
-  n_timesteps: !!float 4e3
+  n_timesteps: 3584
   policy: MlpPolicy
   n_steps: 16
   batch_size: 64

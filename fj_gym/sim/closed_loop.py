@@ -284,6 +284,30 @@ def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains |
     return Episode(system, make_nominal_model(nominal_arm), gains.array(), state)
 
 
+#: (members, systems, nominals, states) of the last `run_episodes` call, see `_loop_lists`
+_LAST_LOOP_LISTS: tuple | None = None
+
+
+def _loop_lists(episodes) -> tuple:
+    """Typed lists of the episodes' systems, nominal models and loop states.
+
+    Numba types each item of a typed list it is given from Python, and an arm system is a tuple
+    of dozens of arrays: about a millisecond an item. A scheduling-mode env advances the same
+    episodes segment after segment, so the lists of the last call are kept and reused while the
+    same objects come back (checked by identity; the lists hold the same arrays, so the result is
+    bit-identical to lists built anew).
+    """
+    global _LAST_LOOP_LISTS
+    members = tuple((e.system, e.nominal, e.state) for e in episodes)
+    last = _LAST_LOOP_LISTS
+    if last is not None and len(last[0]) == len(members) and all(
+            a is x and b is y and c is z for (a, b, c), (x, y, z) in zip(last[0], members)):
+        return last[1:]
+    lists = tuple(typed.List([member[k] for member in members]) for k in range(3))
+    _LAST_LOOP_LISTS = (members, *lists)
+    return lists
+
+
 def run_episodes(episodes, pid_gains, pid_on, tick_end=None) -> float:
     """Advance every episode to its tick_end (default: the end) in one compiled, thread-parallel call.
 
@@ -301,9 +325,7 @@ def run_episodes(episodes, pid_gains, pid_on, tick_end=None) -> float:
     else:
         ends = np.broadcast_to(np.asarray(tick_end, dtype=np.int64), (count,)).copy()
     gains = np.ascontiguousarray(np.stack([e.gains for e in episodes]))
-    systems = typed.List([e.system for e in episodes])
-    nominals = typed.List([e.nominal for e in episodes])
-    states = typed.List([e.state for e in episodes])
+    systems, nominals, states = _loop_lists(episodes)
     started = time.perf_counter()
     with numba.parallel_chunksize(1):  # hand out episodes one at a time: their costs differ widely
         advance_loops(systems, nominals, gains, pid, on, states, ends)

@@ -6,11 +6,12 @@ Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results
    (0–0.5 mm) and payload (0–5 kg), each scored on the held-out validation draws of
    HELD_OUT scenarios it never trained on, proposing gains in **one evaluation** per draw;
    against (a) the best single constant gain vector for all of them (CMA-ES on the mean of their
-   training-set costs, `--constant-budget` evaluations), (b) `afsa-adaptive` and `cmaes` run from
+   training-set costs, `--constant-budget` evaluations, or the no-PID or paper gains where those
+   train better), (b) `afsa-adaptive` and `cmaes` run from
    scratch per scenario (`--tuner-budget` evaluations each), and the paper's gains.
 2. **Gain scheduler**: `--seeds` PPO policies in scheduling mode (gains change every
    `--segment-s`), trained on the training draws of `--scenario`, scored on its held-out draws
-   against the best constant gains of that scenario (CMA-ES, `--constant-budget` evaluations).
+   against the best constant gains of that scenario (chosen the same way).
 3. **Learning curves**: mean validated J of the deterministic policy on the first
    `--curve-draws` held-out draws against timesteps, median and IQR band over the seeds, with the
    best constant gains on the same draws as a line.
@@ -184,7 +185,6 @@ def run_study(args) -> dict:
         rows = evaluate_predictor(NormalizedPolicy.load(out), held_out, seeds=(seed,), draws=draws,
                                   extra={"train_wall_s": summary["train_wall_s"]})
         return {"seed": seed, "summary": summary, "rows": rows}
-
 
     # 2. the best single constant gains for all held-out scenarios, and per-scenario tuners from scratch
     def constant(scenarios, seed):

@@ -70,3 +70,27 @@ def test_unhashable_overrides_bypass_the_cache(scenario):
     episode = start_episode(scenario, plant_overrides={"stiffness": np.full(6, 5.0e3)})
     assert len(episode_module._EPISODE_TEMPLATES) == count
     np.testing.assert_array_equal(episode.system.parameters.stiffness, np.full(6, 5.0e3))
+
+
+def test_segments_reuse_the_loop_lists_and_match_one_call(scenario):
+    """A run advanced segment by segment (the typed lists kept between calls) ends bit-identical
+    to the same run in one call, and a call with other episodes builds its own lists."""
+    from fj_gym.sim import closed_loop
+
+    pid = np.tile([10.0, 23.0, 25.0], (6, 1))[None]
+    whole, segmented = start_episode(scenario), start_episode(scenario)
+    run_episodes([whole], pid, np.array([True]))
+    first_lists = None
+    for tick_end in range(100, whole.n_ticks + 1, 100):
+        run_episodes([segmented], pid, np.array([True]), tick_end)
+        lists = closed_loop._LAST_LOOP_LISTS[1:]
+        if first_lists is None:
+            first_lists = lists
+        assert all(a is b for a, b in zip(lists, first_lists)), "the same episode reuses its lists"
+    run_episodes([segmented], pid, np.array([True]))
+    for (path, a), (_, b) in zip(_episode_arrays(whole), _episode_arrays(segmented)):
+        assert a.tobytes() == b.tobytes(), path
+    other = start_episode(scenario)
+    run_episodes([other], pid, np.array([True]), 10)
+    assert closed_loop._LAST_LOOP_LISTS[1] is not first_lists[0]
+    assert trajectory(other).t[-1] < trajectory(whole).t[-1]  # it advanced its own episode only

@@ -11,7 +11,7 @@
 # at every reset. The observation carries the scenario's descriptor and its no-PID response, so
 # the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 25 min
 # on 2 cores, under the 30 min limit (each randomized reset also simulates the scenario's two
-# no-PID baselines: 3 episodes a step; measured 0.42 s a step on 2 cores).
+# no-PID baselines: 3 episodes a step; measured 0.45 s a step on 2 cores, curve scoring included).
 FlexJointClearance-v0:
   env_kwargs:
     scenario: paper

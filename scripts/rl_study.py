@@ -111,7 +111,7 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also
             fixed = [fj_gym.TuningProblem(kwargs, budget=len(also), seed=seed) for kwargs in env_list]
             problems += fixed
             points = np.array([also[name] for name in also], dtype=float)
-            costs = np.mean([inner.evaluate(points)[0] for inner in fixed], axis=0)
+            costs = MixtureProblem(fixed, len(also)).evaluate(points)[0]
             evaluations += len(also)
             for name, cost in zip(also, costs):
                 candidates[name] = {"source": name, "gains": [float(g) for g in also[name]], "train_cost": float(cost)}

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -176,6 +177,7 @@ def run_study(args) -> dict:
     # 1. amortized policies
     def amortized(seed):
         out = work / f"amortized-{args.algo}-{seed}"
+        shutil.rmtree(out, ignore_errors=True)  # a run the last, interrupted study left unfinished
         config = TrainConfig(algo=args.algo, mode="tuning", out=str(out), seed=seed,
                              timesteps=args.amortized_timesteps, n_envs=args.n_envs,
                              env_kwargs={"scenario": args.scenario, "randomize": dict(RANDOMIZE)},
@@ -217,6 +219,7 @@ def run_study(args) -> dict:
 
     def scheduler(seed):
         out = work / f"scheduler-{args.algo}-{seed}"
+        shutil.rmtree(out, ignore_errors=True)  # a run the last, interrupted study left unfinished
         config = TrainConfig(algo=args.algo, mode="scheduling", out=str(out), seed=seed,
                              timesteps=args.scheduler_timesteps, n_envs=args.n_envs,
                              env_kwargs={"scenario": args.scenario, "scenario_set": "train",

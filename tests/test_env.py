@@ -304,3 +304,24 @@ def test_scheduling_with_constant_gains_reproduces_the_tuning_episode():
     assert steps == 6  # 0.3 s in 50 ms segments
     assert last["episode_metrics"]["cost"] == -reward
     assert same(last["episode_metrics"]["ripple_Nm"], info["ripple_Nm"])
+
+
+def test_a_scheduling_divergence_says_how_many_steps_it_cut_off():
+    # Constant gains at the top of the box with the lowest third gain diverge on `tiny` at
+    # 0.263 s; the same episode with stable gains runs every segment.
+    def run(action):
+        env = gym.make(fj_gym.ENV_ID, scenario=TINY, mode="scheduling", segment_s=0.02,
+                       normalize_actions=True)
+        env.reset(seed=0)
+        steps, terminated = 0, False
+        while not terminated:
+            _, reward, terminated, _, info = env.step(np.array(action, dtype=np.float32))
+            steps += 1
+        env.close()
+        return steps, reward, info
+
+    full_steps, _, finished = run([1.0, 1.0, 1.0])
+    steps, reward, diverged = run([1.0, 1.0, -1.0])
+    assert not finished["diverged"] and finished["skipped_segments"] == 0
+    assert diverged["diverged"] and reward == -1000.0
+    assert steps < full_steps and steps + diverged["skipped_segments"] == full_steps

@@ -199,3 +199,42 @@ def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("fj-train: error:") and message in err
+
+
+def test_the_reward_floor_charges_a_divergence_for_every_step_it_cut_off():
+    from stable_baselines3.common.vec_env import VecEnv
+
+    from baselines.rl.vec_env import RewardFloor
+
+    class Scripted(VecEnv):
+        """Two sub-envs: one pays a costly segment, the other diverges with 4 segments left."""
+
+        def __init__(self):
+            import gymnasium as gym
+            box = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+            super().__init__(2, box, box)
+
+        def reset(self):
+            return np.zeros((2, 1), np.float32)
+
+        def step_async(self, actions):
+            pass
+
+        def step_wait(self):
+            infos = [{"diverged": False, "skipped_segments": 0}, {"diverged": True, "skipped_segments": 4}]
+            return np.zeros((2, 1), np.float32), np.array([-3.0, -1000.0]), np.array([False, True]), infos
+
+        def close(self): pass
+        def get_attr(self, *args, **kwargs): return [None, None]
+        def set_attr(self, *args, **kwargs): pass
+        def env_method(self, *args, **kwargs): return [None, None]
+        def env_is_wrapped(self, *args, **kwargs): return [False, False]
+
+    venv = RewardFloor(Scripted(), floor=-1.0)
+    venv.reset()
+    venv.step_async(np.zeros((2, 1)))
+    _, rewards, _, _ = venv.step_wait()
+    # the worst finish pays -1 for this segment and each of the 4 skipped ones
+    assert rewards.tolist() == [-1.0, -5.0]
+    with pytest.raises(ValueError, match="floor"):
+        RewardFloor(Scripted(), floor=0.0)

@@ -95,21 +95,31 @@ def make_native_vec_env(env_kwargs: dict, n_envs: int, seed: int | None = None) 
 
 
 class RewardFloor(VecEnvWrapper):
-    """Clip rewards from below at `floor` (default −10).
+    """Clip rewards from below at `floor` (default −10); a divergence costs `floor` per step it cut off.
 
     A diverged run scores J = 1000 (reward −1000) while every other run lies within a few units
     of J = 1 (untuned); one such outlier would set the scale of every advantage and value target
     of a batch. The floor keeps divergence the worst outcome by far (10 × untuned) and the
-    ranking of everything else. In rl-zoo3 YAML: `vec_env_wrapper: [{baselines.rl.vec_env.RewardFloor: {floor: -10}}]`.
+    ranking of everything else. In scheduling mode a divergence also ends the episode early, so
+    a floored divergence alone would be cheaper than finishing an episode of costly segments,
+    and the policy would learn to diverge on purpose: the diverging step is charged
+    `floor × (1 + info["skipped_segments"])`, at least what the worst finish would cost.
+    In rl-zoo3 YAML: `vec_env_wrapper: [{baselines.rl.vec_env.RewardFloor: {floor: -10}}]`.
     """
 
     def __init__(self, venv, floor: float = -10.0):
         super().__init__(venv)
         self.floor = float(floor)
+        if not np.isfinite(self.floor) or self.floor >= 0:
+            raise ValueError(f"RewardFloor: floor must be a finite negative reward, got {floor!r}")
 
     def reset(self):
         return self.venv.reset()
 
     def step_wait(self):
         observations, rewards, dones, infos = self.venv.step_wait()
-        return observations, np.maximum(rewards, self.floor).astype(np.float32), dones, infos
+        rewards = np.maximum(rewards, self.floor)
+        for i, info in enumerate(infos):
+            if info.get("diverged") and info.get("skipped_segments"):
+                rewards[i] = self.floor * (1 + int(info["skipped_segments"]))
+        return observations, rewards.astype(np.float32), dones, infos

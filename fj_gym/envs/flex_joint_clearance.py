@@ -89,8 +89,11 @@ class FlexJointClearanceEnv(gym.Env):
       same scenario without PID (J = 7 means "no better than untuned"). A
       diverged run gets −1000 (finite) and `info["diverged"] = True`.
     * scheduling: `reward = −c_k`, c_k = (T_seg/T) Σ_j RMS_k(e_τ,j)/RMS⁰_j, the
-      ripple term spread over the segments (≤ 6 summed over a no-PID episode).
-      A divergence ends the episode with −1000. The final step's
+      ripple term spread over the segments (≤ 6 summed over a no-PID episode),
+      each capped at the cap of J times T_seg/T, so a finished episode sums to
+      less than the divergence penalty. A divergence ends the episode with
+      −1000 and says in `info["skipped_segments"]` how many steps it cut off
+      (for reward shaping that must keep diverging the worst choice). The final step's
       `info["episode_metrics"]` holds the whole episode's metrics and J (not
       `info["episode"]`, which Gymnasium's and SB3's episode statistics own).
 
@@ -153,6 +156,10 @@ class FlexJointClearanceEnv(gym.Env):
     (the applied box gains), `action_clipped` and `scenario`. Metrics that a
     diverged run cannot have are +inf, never NaN. Wall time is not in `info`
     (it would break determinism).
+
+    scheduling: `segment_cost`, `segment_rms_Nm`, `time_s`, `skipped_segments`,
+    `gains`, `action_clipped`, `diverged`, `diverged_reason`, `scenario`, and on the
+    episode's last step `episode_metrics` (the tuning-mode metrics of the whole episode).
 
     ## Version History
 
@@ -360,7 +367,7 @@ class FlexJointClearanceEnv(gym.Env):
             tick_end = self._episode.tick + self.segment_ticks
             if tick_end >= self._episode.n_ticks:
                 tick_end = self._episode.n_ticks + 1
-        self._pending = (self._episode.rows, clipped)
+        self._pending = (self._episode.rows, clipped, tick_end)
         return self._episode, pid, tick_end
 
     def finish_step(self):
@@ -368,11 +375,11 @@ class FlexJointClearanceEnv(gym.Env):
 
         Returns (observation, reward, terminated, truncated, info).
         """
-        first_row, clipped = self._pending
+        first_row, clipped, tick_end = self._pending
         self._pending = None
         if self.mode == "tuning":
             return self._finish_tuning(clipped)
-        return self._finish_segment(first_row, clipped)
+        return self._finish_segment(first_row, clipped, self._segments_after(tick_end))
 
     # ----------------------------------------------------------- internals
     def _finish_tuning(self, clipped):
@@ -386,7 +393,15 @@ class FlexJointClearanceEnv(gym.Env):
         info.update(gains=self._gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
         return self._observation(self._response(metrics)), -float(metrics.cost), True, False, info
 
-    def _finish_segment(self, first_row, clipped):
+    def _segments_after(self, tick_end: int) -> int:
+        """How many scheduling steps the episode has after the one that runs to `tick_end`."""
+        n_ticks, count, tick = self._episode.n_ticks, 0, tick_end
+        while tick <= n_ticks:
+            tick = n_ticks + 1 if tick + self.segment_ticks >= n_ticks else tick + self.segment_ticks
+            count += 1
+        return count
+
+    def _finish_segment(self, first_row, clipped, segments_left):
         episode, scenario = self._episode, self.scenario
         state = episode.state
         rows = slice(first_row, episode.rows)
@@ -404,7 +419,10 @@ class FlexJointClearanceEnv(gym.Env):
             cost = float(self.weights.divergence_penalty)
         else:
             segment = len(ticks) * scenario.control_period_s
-            cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s), self.weights.cap)
+            # The cap scales with the segment, so a finished episode sums to at most the cap of J,
+            # below the divergence penalty: ending an episode by diverging never pays.
+            cap = self.weights.cap * segment / scenario.duration_s
+            cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s), cap)
         terminated = episode.done or diverged
         reason = ""
         if episode.diverged:
@@ -412,7 +430,8 @@ class FlexJointClearanceEnv(gym.Env):
         elif baseline is None:
             reason = "the no-PID baseline of this scenario and controller diverged"
         info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),
-                "time_s": float(elapsed), "gains": self._gains.copy(), "action_clipped": clipped,
+                "time_s": float(elapsed), "skipped_segments": segments_left if diverged else 0,
+                "gains": self._gains.copy(), "action_clipped": clipped,
                 "diverged": bool(diverged), "diverged_reason": reason, "scenario": scenario.name}
         if terminated:
             self._done = True

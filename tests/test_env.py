@@ -306,22 +306,27 @@ def test_scheduling_with_constant_gains_reproduces_the_tuning_episode():
     assert same(last["episode_metrics"]["ripple_Nm"], info["ripple_Nm"])
 
 
-def test_a_scheduling_divergence_says_how_many_steps_it_cut_off():
+def test_a_scheduling_episode_returns_minus_its_cost_finished_or_diverged():
     # Constant gains at the top of the box with the lowest third gain diverge on `tiny` at
-    # 0.263 s; the same episode with stable gains runs every segment.
+    # 0.263 s; the top of the box runs every segment.
     def run(action):
         env = gym.make(fj_gym.ENV_ID, scenario=TINY, mode="scheduling", segment_s=0.02,
                        normalize_actions=True)
         env.reset(seed=0)
-        steps, terminated = 0, False
+        rewards, terminated = [], False
         while not terminated:
             _, reward, terminated, _, info = env.step(np.array(action, dtype=np.float32))
-            steps += 1
+            rewards.append(reward)
         env.close()
-        return steps, reward, info
+        return rewards, info
 
-    full_steps, _, finished = run([1.0, 1.0, 1.0])
-    steps, reward, diverged = run([1.0, 1.0, -1.0])
-    assert not finished["diverged"] and finished["skipped_segments"] == 0
-    assert diverged["diverged"] and reward == -1000.0
-    assert steps < full_steps and steps + diverged["skipped_segments"] == full_steps
+    finished_rewards, finished = run([1.0, 1.0, 1.0])
+    diverged_rewards, diverged = run([1.0, 1.0, -1.0])
+    assert not finished["diverged"] and len(finished_rewards) == 15
+    assert sum(finished_rewards) == pytest.approx(-finished["episode_metrics"]["cost"], rel=1e-12)
+    assert 1.0 < finished["episode_metrics"]["cost"] < 100.0
+    assert diverged["diverged"] and len(diverged_rewards) < 15
+    assert sum(diverged_rewards) == pytest.approx(-1000.0, rel=1e-12)
+    # every segment but the last pays a share of the ripple term only: small while the arm is calm
+    assert all(-0.1 < r < 0.0 for r in finished_rewards[:-1])
+    assert all(r < 0.0 for r in diverged_rewards)

@@ -201,18 +201,21 @@ def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     assert err.count("\n") == 1 and err.startswith("fj-train: error:") and message in err
 
 
-def test_the_reward_floor_charges_a_divergence_for_every_step_it_cut_off():
+def test_the_reward_floor_floors_each_episode_return():
     from stable_baselines3.common.vec_env import VecEnv
 
     from baselines.rl.vec_env import RewardFloor
 
     class Scripted(VecEnv):
-        """Two sub-envs: one pays a costly segment, the other diverges with 4 segments left."""
+        """Two sub-envs stepping through scripted (reward, done) pairs."""
+
+        script = [((-3.0, False), (-4.0, False)), ((-6.0, True), (-1000.0, True)), ((-20.0, True), (-0.5, False))]
 
         def __init__(self):
             import gymnasium as gym
             box = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
             super().__init__(2, box, box)
+            self.t = 0
 
         def reset(self):
             return np.zeros((2, 1), np.float32)
@@ -221,8 +224,10 @@ def test_the_reward_floor_charges_a_divergence_for_every_step_it_cut_off():
             pass
 
         def step_wait(self):
-            infos = [{"diverged": False, "skipped_segments": 0}, {"diverged": True, "skipped_segments": 4}]
-            return np.zeros((2, 1), np.float32), np.array([-3.0, -1000.0]), np.array([False, True]), infos
+            step = self.script[self.t]
+            self.t += 1
+            return (np.zeros((2, 1), np.float32), np.array([r for r, _ in step]),
+                    np.array([d for _, d in step]), [{}, {}])
 
         def close(self): pass
         def get_attr(self, *args, **kwargs): return [None, None]
@@ -230,11 +235,14 @@ def test_the_reward_floor_charges_a_divergence_for_every_step_it_cut_off():
         def env_method(self, *args, **kwargs): return [None, None]
         def env_is_wrapped(self, *args, **kwargs): return [False, False]
 
-    venv = RewardFloor(Scripted(), floor=-1.0)
+    venv = RewardFloor(Scripted(), floor=-10.0)
     venv.reset()
-    venv.step_async(np.zeros((2, 1)))
-    _, rewards, _, _ = venv.step_wait()
-    # the worst finish pays -1 for this segment and each of the 4 skipped ones
-    assert rewards.tolist() == [-1.0, -5.0]
+    got = []
+    for _ in range(3):
+        venv.step_async(np.zeros((2, 1)))
+        got.append(venv.step_wait()[1].tolist())
+    # env 0: -3 then -6 (return -9, above the floor); a new episode of -20 floors at -10.
+    # env 1: -4 then a divergence floored so that the episode returns -10; then a fresh -0.5.
+    assert got == [[-3.0, -4.0], [-6.0, -6.0], [-10.0, -0.5]]
     with pytest.raises(ValueError, match="floor"):
         RewardFloor(Scripted(), floor=0.0)

@@ -6,8 +6,8 @@ Modes (the env's `mode`):
   `randomize` ranges (the default of the YAML: clearance 0–0.5 mm, payload 0–5 kg) this trains
   the **amortized tuner**: a policy that reads the scenario's descriptor and no-PID response
   and proposes gains in one evaluation. Over one scenario it is RL as a plain tuner.
-* **scheduling** (the gain-scheduling MDP): the gains change every `segment_s`; reward −c_k,
-  the segment's share of the ripple term. Trained on the draws of the training scenario set.
+* **scheduling** (the gain-scheduling MDP): the gains change every `segment_s`; each step
+  pays its segment's share of J's ripple term, the last the rest: the return is −J. Trained on the draws of the training scenario set.
 
 What a run does, and writes to `--out DIR` (a new or empty folder):
 

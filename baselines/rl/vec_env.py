@@ -95,15 +95,16 @@ def make_native_vec_env(env_kwargs: dict, n_envs: int, seed: int | None = None) 
 
 
 class RewardFloor(VecEnvWrapper):
-    """Clip rewards from below at `floor` (default −10); a divergence costs `floor` per step it cut off.
+    """Floor each episode's return at `floor` (default −10): a step's reward is at least
+    `floor` minus the return its episode has had so far.
 
-    A diverged run scores J = 1000 (reward −1000) while every other run lies within a few units
+    A diverged run scores J = 1000 (return −1000) while every other run lies within a few units
     of J = 1 (untuned); one such outlier would set the scale of every advantage and value target
     of a batch. The floor keeps divergence the worst outcome by far (10 × untuned) and the
-    ranking of everything else. In scheduling mode a divergence also ends the episode early, so
-    a floored divergence alone would be cheaper than finishing an episode of costly segments,
-    and the policy would learn to diverge on purpose: the diverging step is charged
-    `floor × (1 + info["skipped_segments"])`, at least what the worst finish would cost.
+    ranking of everything else. In tuning mode (one step per episode) it clips the reward. In
+    scheduling mode (the return is −J, paid over the segments) a floor on each step instead
+    would make diverging early cheaper than finishing a costly episode, and the policy would
+    learn to diverge on purpose; floored as a return, ending early never pays.
     In rl-zoo3 YAML: `vec_env_wrapper: [{baselines.rl.vec_env.RewardFloor: {floor: -10}}]`.
     """
 
@@ -112,14 +113,15 @@ class RewardFloor(VecEnvWrapper):
         self.floor = float(floor)
         if not np.isfinite(self.floor) or self.floor >= 0:
             raise ValueError(f"RewardFloor: floor must be a finite negative reward, got {floor!r}")
+        self.episode_returns = np.zeros(self.num_envs)
 
     def reset(self):
+        self.episode_returns[:] = 0.0
         return self.venv.reset()
 
     def step_wait(self):
         observations, rewards, dones, infos = self.venv.step_wait()
-        rewards = np.maximum(rewards, self.floor)
-        for i, info in enumerate(infos):
-            if info.get("diverged") and info.get("skipped_segments"):
-                rewards[i] = self.floor * (1 + int(info["skipped_segments"]))
+        rewards = np.maximum(rewards, self.floor - self.episode_returns)
+        self.episode_returns += rewards
+        self.episode_returns[dones] = 0.0
         return observations, rewards.astype(np.float32), dones, infos

@@ -97,11 +97,12 @@ def segment_statistics(error, tracking_error, rms_baseline, ripple_baseline):
     return clean(rms_ratio), clean(peak_ratio), _log10(np.where(np.isfinite(track), track, np.nan), LOG_TRACKING), rms
 
 
-def segment_cost(rms, rms_baseline, segment_s: float, duration_s: float) -> float:
-    """c_k = (T_seg / T) Σ_j RMS_k(e_τ,j) / RMS⁰_j: the ripple term of J spread over the segments.
+def segment_cost(rms, rms_baseline, segment_s: float, duration_s: float, weights) -> float:
+    """c_k = (w_A / W) (T_seg / T) mean_j RMS_k(e_τ,j) / RMS⁰_j: J's ripple term spread over the segments.
 
-    Summed over an episode of the no-PID run it is at most 6 (Cauchy–Schwarz), like the ripple
-    part of the untuned J."""
+    W = w_A + w_T + w_Q (`weights`, a CostWeights). Summed over an episode of the no-PID run it
+    is at most w_A / W (Cauchy–Schwarz), the ripple share of the untuned J = 1."""
+    share = weights.w_ripple / (weights.w_ripple + weights.w_settling + weights.w_tracking)
     with np.errstate(all="ignore"):
-        value = float(segment_s / duration_s * np.sum(rms / np.maximum(rms_baseline, 1e-12)))
+        value = float(share * segment_s / duration_s * np.mean(rms / np.maximum(rms_baseline, 1e-12)))
     return value if np.isfinite(value) else float("inf")

@@ -85,16 +85,14 @@ class FlexJointClearanceEnv(gym.Env):
     ## Rewards
 
     * tuning: `reward = −J`, the cost of SPEC §4:
-      J = w_A Σ_j A_j/A⁰_j + w_T max_j T_s,j/T⁰ + penalties, normalised by the
-      same scenario without PID (J = 7 means "no better than untuned"). A
+      J = (w_A·ripple + w_T·settling + w_Q·tracking)/W + penalties, each term
+      normalised by the same scenario without PID (J = 1 is untuned). A
       diverged run gets −1000 (finite) and `info["diverged"] = True`.
-    * scheduling: `reward = −c_k`, c_k = (T_seg/T) Σ_j RMS_k(e_τ,j)/RMS⁰_j, the
-      ripple term spread over the segments (≤ 6 summed over a no-PID episode),
-      each capped at the cap of J times T_seg/T, so a finished episode sums to
-      less than the divergence penalty. A divergence ends the episode with
-      −1000 and says in `info["skipped_segments"]` how many steps it cut off
-      (for reward shaping that must keep diverging the worst choice). The final step's
-      `info["episode_metrics"]` holds the whole episode's metrics and J (not
+    * scheduling: `reward = −c_k`, c_k = (w_A/W)(T_seg/T) mean_j RMS_k(e_τ,j)/RMS⁰_j,
+      the ripple term of J spread over the segments (W = w_A + w_T + w_Q), and
+      the last step (the scenario's end or a divergence) pays the rest of J:
+      an episode's return is −J, with −1000 for a diverged one, as in tuning
+      mode. The final step's `info["episode_metrics"]` holds the whole episode's metrics and J (not
       `info["episode"]`, which Gymnasium's and SB3's episode statistics own).
 
     ## Starting State
@@ -157,7 +155,7 @@ class FlexJointClearanceEnv(gym.Env):
     diverged run cannot have are +inf, never NaN. Wall time is not in `info`
     (it would break determinism).
 
-    scheduling: `segment_cost`, `segment_rms_Nm`, `time_s`, `skipped_segments`,
+    scheduling: `segment_cost` (the step's cost, −reward), `segment_rms_Nm`, `time_s`,
     `gains`, `action_clipped`, `diverged`, `diverged_reason`, `scenario`, and on the
     episode's last step `episode_metrics` (the tuning-mode metrics of the whole episode).
 
@@ -337,6 +335,7 @@ class FlexJointClearanceEnv(gym.Env):
         self._traj = None
         self._done = False
         self._gains = np.zeros(self.gain_dim)
+        self._cost_so_far = 0.0  # scheduling: the costs paid so far this episode
         if self.mode == "scheduling":
             self._episode = start_episode(self.scenario, DEFAULT_GAINS, DEFAULT_STEP)
             stats = np.zeros(18)
@@ -367,7 +366,7 @@ class FlexJointClearanceEnv(gym.Env):
             tick_end = self._episode.tick + self.segment_ticks
             if tick_end >= self._episode.n_ticks:
                 tick_end = self._episode.n_ticks + 1
-        self._pending = (self._episode.rows, clipped, tick_end)
+        self._pending = (self._episode.rows, clipped)
         return self._episode, pid, tick_end
 
     def finish_step(self):
@@ -375,11 +374,11 @@ class FlexJointClearanceEnv(gym.Env):
 
         Returns (observation, reward, terminated, truncated, info).
         """
-        first_row, clipped, tick_end = self._pending
+        first_row, clipped = self._pending
         self._pending = None
         if self.mode == "tuning":
             return self._finish_tuning(clipped)
-        return self._finish_segment(first_row, clipped, self._segments_after(tick_end))
+        return self._finish_segment(first_row, clipped)
 
     # ----------------------------------------------------------- internals
     def _finish_tuning(self, clipped):
@@ -393,15 +392,7 @@ class FlexJointClearanceEnv(gym.Env):
         info.update(gains=self._gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
         return self._observation(self._response(metrics)), -float(metrics.cost), True, False, info
 
-    def _segments_after(self, tick_end: int) -> int:
-        """How many scheduling steps the episode has after the one that runs to `tick_end`."""
-        n_ticks, count, tick = self._episode.n_ticks, 0, tick_end
-        while tick <= n_ticks:
-            tick = n_ticks + 1 if tick + self.segment_ticks >= n_ticks else tick + self.segment_ticks
-            count += 1
-        return count
-
-    def _finish_segment(self, first_row, clipped, segments_left):
+    def _finish_segment(self, first_row, clipped):
         episode, scenario = self._episode, self.scenario
         state = episode.state
         rows = slice(first_row, episode.rows)
@@ -415,28 +406,29 @@ class FlexJointClearanceEnv(gym.Env):
         # The last segment runs the final sample n_ticks too (tick ends at n_ticks + 1): time stays <= T.
         elapsed = min(episode.tick, episode.n_ticks) * scenario.control_period_s
         diverged = episode.diverged or baseline is None
-        if diverged:
-            cost = float(self.weights.divergence_penalty)
+        terminated = episode.done or diverged
+        if terminated:
+            # The last step pays the rest of J: an episode's return is −J, as in tuning mode, so
+            # the policy is trained on the figure it is judged by, and diverging never pays.
+            traj = trajectory(episode)
+            metrics = score(scenario, traj, baseline, self.weights)
+            cost = float(metrics.cost) - self._cost_so_far
         else:
             segment = len(ticks) * scenario.control_period_s
-            # The cap scales with the segment, so a finished episode sums to at most the cap of J,
-            # below the divergence penalty: ending an episode by diverging never pays.
-            cap = self.weights.cap * segment / scenario.duration_s
-            cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s), cap)
-        terminated = episode.done or diverged
+            cost = min(features.segment_cost(rms, rms0, segment, scenario.duration_s, self.weights),
+                       self.weights.cap * segment / scenario.duration_s)
+        self._cost_so_far += cost
         reason = ""
         if episode.diverged:
             reason = f"diverged at t = {episode.diverged_at_s:.3f} s"
         elif baseline is None:
             reason = "the no-PID baseline of this scenario and controller diverged"
         info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),
-                "time_s": float(elapsed), "skipped_segments": segments_left if diverged else 0,
-                "gains": self._gains.copy(), "action_clipped": clipped,
+                "time_s": float(elapsed), "gains": self._gains.copy(), "action_clipped": clipped,
                 "diverged": bool(diverged), "diverged_reason": reason, "scenario": scenario.name}
         if terminated:
             self._done = True
-            traj = trajectory(episode)
-            info["episode_metrics"] = metrics_info(score(scenario, traj, baseline, self.weights))
+            info["episode_metrics"] = metrics_info(metrics)
             self._episode = None
             self._traj = traj if self.render_mode is not None else None
         stats = np.concatenate([rms_ratio, peak_ratio, log_tracking])

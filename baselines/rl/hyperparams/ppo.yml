@@ -34,8 +34,10 @@ FlexJointClearance-v0:
   clip_range: 0.2
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
 
-# Scheduling mode: the gains change every 100 ms segment (50 decisions per 5 s episode); the
-# reward is minus the segment's share of the ripple term. Trained on the 8 draws of the training
+# Scheduling mode: the gains change every 100 ms segment (50 decisions per 5 s episode); each
+# step pays its segment's share of J's ripple term and the last the rest of J, so the return is
+# -J, undiscounted (gamma 1: the objective is J itself; the observation carries the time).
+# Trained on the 8 draws of the training
 # scenario set, scored on the 64 held-out draws. 50k steps = 1000 episodes ~ 10 min on 2 cores.
 FlexJointClearance-v0/scheduling:
   env_kwargs:
@@ -44,11 +46,9 @@ FlexJointClearance-v0/scheduling:
     segment_s: 0.1
     scenario_set: train
     normalize_actions: true
-  # a no-PID segment costs ~0.12; the floor clips segments past ~8x that, and a divergence
-  # costs the floor for each segment it cut off (up to -51), never less than the worst finish
   vec_env_wrapper:
     - baselines.rl.vec_env.RewardFloor:
-        floor: -1.0
+        floor: -10.0
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_envs: 8
   n_timesteps: !!float 5e4
@@ -56,7 +56,7 @@ FlexJointClearance-v0/scheduling:
   n_steps: 64
   batch_size: 128
   n_epochs: 10
-  gamma: 0.98
+  gamma: 1.0
   gae_lambda: 0.95
   learning_rate: !!float 3e-4
   ent_coef: 0.0

@@ -30,11 +30,9 @@ FlexJointClearance-v0/scheduling:
     segment_s: 0.1
     scenario_set: train
     normalize_actions: true
-  # a no-PID segment costs ~0.12; the floor clips segments past ~8x that, and a divergence
-  # costs the floor for each segment it cut off (up to -51), never less than the worst finish
   vec_env_wrapper:
     - baselines.rl.vec_env.RewardFloor:
-        floor: -1.0
+        floor: -10.0
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_envs: 8
   n_timesteps: !!float 5e4

@@ -257,9 +257,10 @@ def test_wrappers_and_a_tiny_ppo_run(mode, tmp_path, monkeypatch):
 
     monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3 otherwise leaves an empty log folder in /tmp
     venv = VecNormalize(DummyVecEnv([make]))
+    # two rollouts and updates: enough to show SB3 trains through the plain env and its wrappers
     model = PPO("MlpPolicy", venv, n_steps=50, batch_size=25, n_epochs=1, seed=0, device="cpu")
-    model.learn(total_timesteps=200)
-    assert model.num_timesteps >= 200
+    model.learn(total_timesteps=100)
+    assert model.num_timesteps >= 100
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (1, 3) and np.all(np.abs(action) <= 1)
 

@@ -37,8 +37,7 @@ FlexJointClearance-v0:
 # Scheduling mode: the gains change every 100 ms segment (50 decisions per 5 s episode); each
 # step pays its segment's share of J's ripple term and the last the rest of J, so the return is
 # -J, undiscounted (gamma 1: the objective is J itself; the observation carries the time).
-# Trained on the 8 draws of the training
-# scenario set, scored on the 64 held-out draws. 50k steps = 1000 episodes ~ 10 min on 2 cores.
+# Trained on the 8 draws of the training scenario set, scored on the 64 held-out draws. 50k steps = 1000 episodes ~ 10 min on 2 cores.
 FlexJointClearance-v0/scheduling:
   env_kwargs:
     scenario: paper
@@ -61,4 +60,6 @@ FlexJointClearance-v0/scheduling:
   learning_rate: !!float 3e-4
   ent_coef: 0.0
   clip_range: 0.2
-  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-1.0)"
+  # exploration sigma ~0.05 (log_std_init -3): gains redrawn every segment at sigma 0.1 already
+  # reach J = 46, at 0.37 every episode diverges (results/random_schedules.md)
+  policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-3.0)"

@@ -201,18 +201,13 @@ def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     assert err.count("\n") == 1 and err.startswith("fj-train: error:") and message in err
 
 
-def test_the_reward_floor_floors_each_episode_return():
+def scripted_venv(script):
+    """An SB3 VecEnv of two sub-envs stepping through `script`: [((reward, done), (reward, done)), ...]."""
+    import gymnasium as gym
     from stable_baselines3.common.vec_env import VecEnv
 
-    from baselines.rl.vec_env import RewardFloor
-
     class Scripted(VecEnv):
-        """Two sub-envs stepping through scripted (reward, done) pairs."""
-
-        script = [((-3.0, False), (-4.0, False)), ((-6.0, True), (-1000.0, True)), ((-20.0, True), (-0.5, False))]
-
         def __init__(self):
-            import gymnasium as gym
             box = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
             super().__init__(2, box, box)
             self.t = 0
@@ -224,7 +219,7 @@ def test_the_reward_floor_floors_each_episode_return():
             pass
 
         def step_wait(self):
-            step = self.script[self.t]
+            step = script[self.t]
             self.t += 1
             return (np.zeros((2, 1), np.float32), np.array([r for r, _ in step]),
                     np.array([d for _, d in step]), [{}, {}])
@@ -235,14 +230,37 @@ def test_the_reward_floor_floors_each_episode_return():
         def env_method(self, *args, **kwargs): return [None, None]
         def env_is_wrapped(self, *args, **kwargs): return [False, False]
 
-    venv = RewardFloor(Scripted(), floor=-10.0)
-    venv.reset()
-    got = []
-    for _ in range(3):
-        venv.step_async(np.zeros((2, 1)))
-        got.append(venv.step_wait()[1].tolist())
+    return Scripted()
+
+
+def rewards_through(wrapper, steps):
+    wrapper.reset()
+    out = []
+    for _ in range(steps):
+        wrapper.step_async(np.zeros((2, 1)))
+        out.append(wrapper.step_wait()[1].tolist())
+    return out
+
+
+def test_the_reward_floor_floors_each_episode_return():
+    from baselines.rl.vec_env import RewardFloor
+
+    script = [((-3.0, False), (-4.0, False)), ((-6.0, True), (-1000.0, True)), ((-20.0, True), (-0.5, False))]
     # env 0: -3 then -6 (return -9, above the floor); a new episode of -20 floors at -10.
     # env 1: -4 then a divergence floored so that the episode returns -10; then a fresh -0.5.
-    assert got == [[-3.0, -4.0], [-6.0, -6.0], [-10.0, -0.5]]
+    assert rewards_through(RewardFloor(scripted_venv(script), floor=-10.0), 3) == [
+        [-3.0, -4.0], [-6.0, -6.0], [-10.0, -0.5]]
     with pytest.raises(ValueError, match="floor"):
-        RewardFloor(Scripted(), floor=0.0)
+        RewardFloor(scripted_venv(script), floor=0.0)
+
+
+def test_the_log_cost_reward_is_monotone_and_bounded():
+    from baselines.rl.vec_env import LogCostReward
+
+    script = [((-1.0, True), (-1000.0, True)), ((-0.5, True), (-23.0, True)), ((0.0, True), (-9.0, True))]
+    got = np.array(rewards_through(LogCostReward(scripted_venv(script)), 3))
+    assert got[0].tolist() == pytest.approx([0.0, -np.log(1000.0)], rel=1e-6)
+    assert got[1].tolist() == pytest.approx([np.log(2.0), -np.log(23.0)], rel=1e-6)
+    assert got[2, 0] == pytest.approx(-np.log(1e-3), rel=1e-6) and got[2, 1] > got[1, 1]  # J = 0 clamps
+    with pytest.raises(ValueError, match="min_cost"):
+        LogCostReward(scripted_venv(script), min_cost=0.0)

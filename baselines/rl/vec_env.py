@@ -125,3 +125,28 @@ class RewardFloor(VecEnvWrapper):
         self.episode_returns += rewards
         self.episode_returns[dones] = 0.0
         return observations, rewards.astype(np.float32), dones, infos
+
+
+class LogCostReward(VecEnvWrapper):
+    """Tuning mode: reward −log J instead of −J (J clamped at `min_cost` from below).
+
+    Random gains a policy explores with land mostly in J ~ 10-30 with some diverged (J = 1000)
+    (results/random_schedules.md, one draw per episode); a floor of −10 on −J would give all of
+    them the same reward and the policy no gradient. The log is monotone, so the best gains are
+    the same, and bounded: a diverged run gets −log 1000 ≈ −6.9, J = 1 (untuned) 0, better gains
+    a positive reward. In rl-zoo3 YAML: `vec_env_wrapper: [baselines.rl.vec_env.LogCostReward]`.
+    """
+
+    def __init__(self, venv, min_cost: float = 1e-3):
+        super().__init__(venv)
+        self.min_cost = float(min_cost)
+        if not np.isfinite(self.min_cost) or self.min_cost <= 0:
+            raise ValueError(f"LogCostReward: min_cost must be a finite positive cost, got {min_cost!r}")
+
+    def reset(self):
+        return self.venv.reset()
+
+    def step_wait(self):
+        observations, rewards, dones, infos = self.venv.step_wait()
+        costs = np.maximum(-np.asarray(rewards, dtype=float), self.min_cost)
+        return observations, (-np.log(costs)).astype(np.float32), dones, infos

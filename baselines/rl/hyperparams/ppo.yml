@@ -12,14 +12,15 @@
 # the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 25 min
 # on 2 cores, under the 30 min limit (each randomized reset also simulates the scenario's two
 # no-PID baselines: 3 episodes a step; measured 0.45 s a step on 2 cores, curve scoring included).
+# Reward -log J (LogCostReward): exploration meets J ~ 10-30, which a floor on -J would flatten.
 FlexJointClearance-v0:
   env_kwargs:
     scenario: paper
     normalize_actions: true
     randomize: {clearance_mm: [0.0, 0.5], payload_kg: [0.0, 5.0]}
+  # reward -log J: bounded (diverged -6.9) and not flat over the J ~ 10-30 that exploration meets
   vec_env_wrapper:
-    - baselines.rl.vec_env.RewardFloor:
-        floor: -10.0
+    - baselines.rl.vec_env.LogCostReward
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   n_envs: 8
   n_timesteps: 3584

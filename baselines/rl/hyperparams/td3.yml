@@ -6,9 +6,9 @@ FlexJointClearance-v0:
     scenario: paper
     normalize_actions: true
     randomize: {clearance_mm: [0.0, 0.5], payload_kg: [0.0, 5.0]}
+  # reward -log J: bounded (diverged -6.9) and not flat over the J ~ 10-30 that exploration meets
   vec_env_wrapper:
-    - baselines.rl.vec_env.RewardFloor:
-        floor: -10.0
+    - baselines.rl.vec_env.LogCostReward
   normalize: "{'norm_obs': True, 'norm_reward': False}"
   n_envs: 8
   n_timesteps: !!float 4e3

@@ -253,6 +253,30 @@ def run_study(args) -> dict:
     return record
 
 
+def ship_policy(run_dir: Path, record: dict, target: Path) -> None:
+    """Copy training seed 0's amortized policy (fixed in advance, not the best seed) to `target`.
+
+    The model and its observation statistics (well under 1 MB), its summary, and a README
+    with its held-out scores and the command that rebuilt it.
+    """
+    target.mkdir(parents=True, exist_ok=True)
+    for name in ("model.zip", "vecnormalize.pkl", "summary.json"):
+        shutil.copy2(run_dir / name, target / name)
+    unit = next(u for u in record["amortized"] if u["seed"] == 0)
+    lines = ["# Shipped amortized PPO policy", "",
+             "Rebuilt by `NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5` (training seed 0, "
+             "fixed in advance; the other seeds' scores are in results/rl.md).", "",
+             "```python", "from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY, NormalizedPolicy, evaluate_predictor",
+             "policy = NormalizedPolicy.load(SHIPPED_AMORTIZED_POLICY)",
+             'rows = evaluate_predictor(policy, [{"scenario": "paper", "clearance_mm": 0.3, "payload_kg": 2.0}], draws=range(8))',
+             'print(rows[0]["best_gains"], rows[0]["val_cost"])', "```", "",
+             "| held-out scenario | J (mean over draws) | SE | gains |", "|---|---|---|---|"]
+    for row in unit["rows"]:
+        gains = ", ".join(f"{g:.2f}" for g in np.atleast_1d(row["best_gains"]))
+        lines.append(f"| {row['scenario']} | {row['val_cost']:.4f} | {row['val_se']:.4f} | ({gains}) |")
+    (target / "README.md").write_text("\n".join(lines) + "\n")
+
+
 # ------------------------------------------------------------------ reporting
 def beats(policy_costs, constant_costs, se) -> str:
     """'yes' if the median policy J is below the median constant J by more than twice the SE."""
@@ -394,6 +418,9 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     record = run_study(args)
+    if not args.toy:
+        from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY
+        ship_policy(Path(args.work) / f"amortized-{args.algo}-0", record, SHIPPED_AMORTIZED_POLICY)
     png = out / "rl_learning_curves.png"
     plot_curves(record, png)
     report = write_report(record, out, png.name)

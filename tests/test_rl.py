@@ -264,3 +264,17 @@ def test_the_log_cost_reward_is_monotone_and_bounded():
     assert got[2, 0] == pytest.approx(-np.log(1e-3), rel=1e-6) and got[2, 1] > got[1, 1]  # J = 0 clamps
     with pytest.raises(ValueError, match="min_cost"):
         LogCostReward(scripted_venv(script), min_cost=0.0)
+
+
+def test_the_shipped_amortized_policy_loads_and_proposes_gains_in_the_box():
+    from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY, NormalizedPolicy
+
+    if not (SHIPPED_AMORTIZED_POLICY / "model.zip").exists():
+        pytest.skip("no policy shipped yet: scripts/rl_study.py writes it when the study ends")
+    policy = NormalizedPolicy.load(SHIPPED_AMORTIZED_POLICY)
+    import gymnasium as gym
+
+    env = gym.make(fj_gym.ENV_ID, scenario="paper", normalize_actions=True)
+    observation, _ = env.reset(seed=0)
+    action, _ = policy.predict(observation[None], deterministic=True)
+    assert action.shape == (1, 3) and np.all(np.abs(action) <= 1.0)

@@ -73,3 +73,19 @@ def test_the_best_constant_is_never_worse_in_training_than_its_fixed_candidates(
     assert tuned["train_cost"] == min(costs.values()) and tuned["source"] == min(costs, key=costs.get)
     assert tuned["candidates"]["no-pid"]["gains"] == [0.0, 0.0, 0.0]
     assert tuned["evaluations"] == 4
+
+
+def test_shipping_copies_seed_0_and_writes_its_scores(rl_study, tmp_path):
+    run = tmp_path / "amortized-ppo-0"
+    run.mkdir()
+    for name in ("model.zip", "vecnormalize.pkl", "summary.json"):
+        (run / name).write_bytes(name.encode())
+    record = synthetic_record(rl_study, 0.95)
+    for unit in record["amortized"]:
+        for row in unit["rows"]:
+            row["best_gains"] = [1.0, 2.0, 3.0]
+    target = tmp_path / "shipped"
+    rl_study.ship_policy(run, record, target)
+    assert (target / "model.zip").read_bytes() == b"model.zip"
+    readme = (target / "README.md").read_text()
+    assert "training seed 0" in readme and "| scenario 3 | 0.9500 | 0.0100 | (1.00, 2.00, 3.00) |" in readme

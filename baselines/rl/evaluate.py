@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -77,6 +78,10 @@ class ConstantGains:
         return np.tile(self.normalized(), (batch, 1)).astype(np.float32), state
 
 
+#: the amortized PPO policy shipped with the package (training seed 0 of `scripts/rl_study.py`)
+SHIPPED_AMORTIZED_POLICY = Path(__file__).resolve().parent / "policies" / "ppo-amortized"
+
+
 class NormalizedPolicy:
     """An SB3 model with the observation statistics of the `VecNormalize` it was trained under.
 
@@ -99,7 +104,6 @@ class NormalizedPolicy:
     def load(cls, run_dir, algo: str | None = None, name: str | None = None) -> "NormalizedPolicy":
         """Load `model.zip` and `vecnormalize.pkl` that `fj-train --out run_dir` saved (CPU)."""
         import json
-        from pathlib import Path
 
         from stable_baselines3.common.vec_env import VecNormalize
 

@@ -89,6 +89,8 @@ from typing import Any
 
 import numpy as np
 
+from .scenario import finite_number
+
 __all__ = [
     "SETTLING_RELATIVE_BAND",
     "SETTLING_ABSOLUTE_FLOOR_NM",
@@ -488,14 +490,13 @@ def _vector(name: str, value, n: int | None = None) -> np.ndarray:
 
 def _count(name: str, value) -> int:
     """A non-negative integer count (ints or integral floats), else ValueError."""
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+    message = f"{name} must be a non-negative integer, got {value!r}"
     try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a non-negative integer, got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or v != int(v):
-        raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
+        v = finite_number(value, name)
+    except ValueError:
+        raise ValueError(message) from None
+    if v < 0 or v != int(v):
+        raise ValueError(message)
     return int(v)
 
 

@@ -2,6 +2,7 @@
 reduced budget; the full run is scripts/afsa_paper.py → results/afsa_paper.md)."""
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -15,9 +16,9 @@ from optimizers.run import minimize_problem
 def test_afsa_paper_settings_beat_no_pid_through_the_env():
     budget = 100
     # The paper's procedure: one scenario per evaluation (K = 1), then the held-out score.
-    # 32 held-out draws resolve the margin asserted below (SE ~ 1%); 128 would only cost time
+    # 16 held-out draws resolve the margin asserted below (about 3 SE); 128 would only cost time
     problem = fj_gym.TuningProblem({"scenario": "short"}, budget=budget, seed=0, scenario_set=None,
-                                   validation_size=32)
+                                   validation_size=16)
     tuner = make("afsa", bounds=problem.bounds, seed=0, budget=budget)  # 50 fish, visual 1, step 0.1
     result = minimize_problem(tuner, problem)
     untuned = CostWeights().untuned_cost()
@@ -29,9 +30,9 @@ def test_afsa_paper_settings_beat_no_pid_through_the_env():
     assert problem.evaluations == result.evaluations  # validation is not charged
     assert held_out.mean[0] < untuned - 2 * held_out.se[0]  # beats untuned on unseen draws too
     # the best point's cost is what a fresh env says it is
-    check = fj_gym.TuningProblem({"scenario": "short"}, budget=1, seed=0, scenario_set=None,
-                                 validation_size=2).evaluate(result.best_x[None])[0][0]
-    assert check == result.best_cost
+    env = gym.make(fj_gym.ENV_ID, scenario="short")
+    env.reset(seed=0)
+    assert -env.step(result.best_x)[1] == result.best_cost
 
 
 @pytest.mark.parametrize("name", available())

@@ -113,14 +113,14 @@ class TuningProblem(FunctionProblem):
         self._vector_envs: dict = {}
         self._env_infos: dict[bytes, dict] = {}
         self._validated: dict[bytes, tuple[np.ndarray, dict]] = {}
-        # Configuration errors surface here: building each env resets it once, which draws (and
-        # validates) every scenario of its set.
+        # Configuration errors surface here: building each env and drawing its scenario (the first
+        # half of a reset, without the no-PID baseline's simulation) checks every scenario of its set.
         probe = gym.make(self.env_id, **self._set_kwargs(scenario_set, self.train_size)).unwrapped
-        probe.reset(seed=self.seed, options=None if scenario_set is None else {"draw": 0})
+        probe.begin_reset(self.seed, None if scenario_set is None else {"draw": 0})
         bounds = np.column_stack([probe.gain_low, probe.gain_high])
         probe.close()
         held_out = gym.make(self.env_id, **self._set_kwargs("validation", self.validation_size)).unwrapped
-        held_out.reset(seed=self.seed, options={"draw": 0})
+        held_out.begin_reset(self.seed, {"draw": 0})
         held_out.close()
         super().__init__(self._simulate, bounds, budget)
 

@@ -92,8 +92,9 @@ class FlexJointClearanceEnv(gym.Env):
       the ripple term of J spread over the segments (W = w_A + w_T + w_Q), and
       the last step (the scenario's end or a divergence) pays the rest of J:
       an episode's return is −J, with −1000 for a diverged one, as in tuning
-      mode. The final step's `info["episode_metrics"]` holds the whole episode's metrics and J (not
-      `info["episode"]`, which Gymnasium's and SB3's episode statistics own).
+      mode. The final step's `info["episode_metrics"]` holds the whole
+      episode's metrics and J (not `info["episode"]`, which Gymnasium's and
+      SB3's episode statistics own).
 
     ## Starting State
 

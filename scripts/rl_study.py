@@ -388,7 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--algo", default="ppo", choices=("ppo", "sac", "td3"))
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--amortized-timesteps", type=int, default=3_584,
-                        help="28 PPO rollouts of 8 x 16 steps: about 25 min on 2 cores, under the 30 min limit")
+                        help="28 PPO rollouts of 8 x 16 steps: about 26 min on 2 cores, under the 30 min limit")
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--segment-s", type=float, default=0.1)
     parser.add_argument("--n-envs", type=int, default=8)

@@ -9,7 +9,7 @@
 # Tuning mode, amortized: a contextual bandit (one step = one 5 s closed-loop episode) over
 # scenarios whose optimum moves: clearance 0-0.5 mm in every joint and a 0-5 kg payload, drawn
 # at every reset. The observation carries the scenario's descriptor and its no-PID response, so
-# the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 25 min
+# the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 26 min
 # on 2 cores, under the 30 min limit (each randomized reset also simulates the scenario's two
 # no-PID baselines: 3 episodes a step; measured 0.45 s a step on 2 cores, curve scoring included).
 # Reward -log J (LogCostReward): exploration meets J ~ 10-30, which a floor on -J would flatten.
@@ -38,7 +38,7 @@ FlexJointClearance-v0:
 # Scheduling mode: the gains change every 100 ms segment (50 decisions per 5 s episode); each
 # step pays its segment's share of J's ripple term and the last the rest of J, so the return is
 # -J, undiscounted (gamma 1: the objective is J itself; the observation carries the time).
-# Trained on the 8 draws of the training scenario set, scored on the 64 held-out draws. 50k steps = 1000 episodes ~ 10 min on 2 cores.
+# Trained on the 8 draws of the training scenario set, scored on the 64 held-out draws. 50k steps = 1000 episodes, about 5 min on 2 cores.
 FlexJointClearance-v0/scheduling:
   env_kwargs:
     scenario: paper

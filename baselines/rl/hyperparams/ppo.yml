@@ -62,5 +62,5 @@ FlexJointClearance-v0/scheduling:
   ent_coef: 0.0
   clip_range: 0.2
   # exploration sigma ~0.05 (log_std_init -3): gains redrawn every segment at sigma 0.1 already
-  # reach J = 46, at 0.37 every episode diverges (results/random_schedules.md)
+  # reach J = 32, at 0.37 every episode diverges (results/random_schedules.md)
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-3.0)"

@@ -18,12 +18,13 @@ Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results
 
 Every figure is a median [IQR] over the seeds; a policy "beats" the constant gains only if
 their difference exceeds twice the validation SE. Per-run artefacts (models, logs, rows) go to
-`--work` (default `runs/rl-study`). The budgeted RL tuner's row in the fj-bench tables comes from
+`--work` (default `runs/rl-study`); each finished unit's result (a training seed, a tuner run, a
+scoring: small JSON) goes to `--units` (default `<--out>/rl_units`, committed with the results),
+so rerunning the command resumes, also on a fresh checkout. The budgeted RL tuner's row in the fj-bench tables comes from
 the bench itself: `fj-bench run paper --tuners ppo-tuner --out results/bench/paper` then
 `fj-bench report results/bench/paper`.
 
-Full run (about 4.5 h on this 2-core machine; see docs/rl.md); every finished unit (a training
-seed, a tuner run, a scoring) is kept in `--work/units/`, so rerunning the command resumes::
+Full run (about 4.5 h on this 2-core machine; see docs/rl.md); rerunning it resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
 
@@ -126,49 +127,54 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also
 
 
 # ----------------------------------------------------------------- the study
-def cached_unit(work: Path, name: str, compute):
-    """`compute()`'s JSON result, kept in `work/units/<name>.json`: a rerun skips finished units.
+def cached_unit(units: Path, name: str, compute):
+    """`compute()`'s JSON result, kept in `units/<name>.json`: a rerun skips finished units.
 
-    The study takes hours; each training seed, tuner run and scoring is one unit, written
-    atomically when it ends, so an interrupted study resumes where it stopped.
+    The study takes longer than one sitting; each training seed, tuner run and scoring is one
+    unit, written atomically when it ends, so an interrupted study resumes where it stopped.
     """
-    path = work / "units" / f"{name}.json"
+    path = units / f"{name}.json"
     if path.exists():
         return json.loads(path.read_text())
     value = json.loads(json.dumps(compute(), default=str))
     path.parent.mkdir(parents=True, exist_ok=True)
     scratch = path.with_suffix(".tmp")
-    scratch.write_text(json.dumps(value, indent=1) + "\n")
+    scratch.write_text(json.dumps(value, separators=(",", ":")) + "\n")  # write-once: compact
     scratch.replace(path)
     return value
 
 
-#: the settings a finished unit depends on; a `--work` folder holds units of one setting only
+#: the settings a finished unit depends on; a `--units` folder holds units of one setting only
 UNIT_SETTINGS = ("algo", "scenario", "amortized_timesteps", "scheduler_timesteps", "segment_s", "n_envs",
                  "tuner_budget", "constant_budget", "eval_draws", "curve_draws", "eval_every")
 
 
-def check_work_settings(work: Path, args) -> None:
-    """Record the unit settings in `work/units/settings.json`; refuse a folder made with others."""
+def check_unit_settings(units: Path, args) -> None:
+    """Record the unit settings in `units/settings.json`; refuse a folder made with others."""
     settings = {name: getattr(args, name) for name in UNIT_SETTINGS}
-    path = work / "units" / "settings.json"
+    path = units / "settings.json"
     if path.exists():
         stored = json.loads(path.read_text())
         changed = sorted(name for name in settings if stored.get(name) != settings[name])
         if changed:
-            raise SystemExit(f"rl_study: --work {work} holds units made with other {', '.join(changed)}; "
-                             "pass those settings again or a fresh --work")
+            raise SystemExit(f"rl_study: --units {units} holds units made with other {', '.join(changed)}; "
+                             "pass those settings again or a fresh --units")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(settings, indent=1) + "\n")
+    (units / "README.md").write_text(
+        "# Finished units of the RL study\n\n"
+        "Written by `NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5`, one JSON per training seed, "
+        "tuner run or scoring, when it ends; rerunning the command skips the units here and resumes. "
+        "Delete this folder to rebuild them all.\n")
 
 
 def run_study(args) -> dict:
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
 
-    work = Path(args.work)
+    work, units = Path(args.work), Path(args.units)
     work.mkdir(parents=True, exist_ok=True)
-    check_work_settings(work, args)
+    check_unit_settings(units, args)
     seeds = list(range(args.seeds))
     held_out = held_out_scenarios(args.scenario)
     draws = range(args.eval_draws)
@@ -186,6 +192,8 @@ def run_study(args) -> dict:
         summary = train(config)
         rows = evaluate_predictor(NormalizedPolicy.load(out), held_out, seeds=(seed,), draws=draws,
                                   extra={"train_wall_s": summary["train_wall_s"]})
+        if seed == 0 and args.ship_to:
+            ship_policy(out, rows, Path(args.ship_to))  # now: the run folder need not outlive the session
         return {"seed": seed, "summary": summary, "rows": rows}
 
     # 2. the best single constant gains for all held-out scenarios, and per-scenario tuners from scratch
@@ -204,14 +212,14 @@ def run_study(args) -> dict:
                                  evaluations=tuned["evaluations"])[0]
         return {"tuner": tuner, "seed": seed, "tuned": tuned, "row": row}
 
-    record["constants"]["amortized"] = [cached_unit(work, f"constant-held-out-{seed}",
+    record["constants"]["amortized"] = [cached_unit(units, f"constant-held-out-{seed}",
                                                     lambda: constant(held_out, seed)) for seed in seeds]
     for index, scenario in enumerate(held_out):
         for tuner in args.per_scenario_tuners:
             for seed in seeds:
                 record["per_scenario"].append(cached_unit(
-                    work, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
-    record["paper"] = cached_unit(work, "paper-gains", lambda: evaluate_predictor(
+                    units, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
+    record["paper"] = cached_unit(units, "paper-gains", lambda: evaluate_predictor(
         ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws, kind="reference"))
 
     # 3. the gain scheduler and the best constant gains of its scenario
@@ -232,14 +240,14 @@ def run_study(args) -> dict:
         return {"seed": seed, "summary": summary, "rows": rows}
 
     for seed in seeds:
-        record["scheduler"].append(cached_unit(work, f"scheduler-{args.algo}-{seed}", lambda: scheduler(seed)))
-    record["constants"]["scheduler"] = [cached_unit(work, f"constant-{args.scenario}-{seed}",
+        record["scheduler"].append(cached_unit(units, f"scheduler-{args.algo}-{seed}", lambda: scheduler(seed)))
+    record["constants"]["scheduler"] = [cached_unit(units, f"constant-{args.scenario}-{seed}",
                                                     lambda: constant([{"scenario": args.scenario}], seed))
                                         for seed in seeds]
 
     # the constants on the learning-curve draws, for the curves' reference lines
     curve_draws = range(args.curve_draws)
-    record["curve_reference"] = cached_unit(work, "curve-reference", lambda: {
+    record["curve_reference"] = cached_unit(units, "curve-reference", lambda: {
         "amortized": [float(np.mean([r["val_cost"] for r in evaluate_predictor(
             ConstantGains(tuple(c["tuned"]["gains"])), held_out, draws=curve_draws)]))
             for c in record["constants"]["amortized"]],
@@ -248,12 +256,12 @@ def run_study(args) -> dict:
     })
     # the amortized seeds last: they are the longest units, and their wall time is a result
     for seed in seeds:
-        record["amortized"].append(cached_unit(work, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
+        record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
 
 
-def ship_policy(run_dir: Path, record: dict, target: Path) -> None:
+def ship_policy(run_dir: Path, rows: list[dict], target: Path) -> None:
     """Copy training seed 0's amortized policy (fixed in advance, not the best seed) to `target`.
 
     The model and its observation statistics (well under 1 MB), its summary, and a README
@@ -262,7 +270,6 @@ def ship_policy(run_dir: Path, record: dict, target: Path) -> None:
     target.mkdir(parents=True, exist_ok=True)
     for name in ("model.zip", "vecnormalize.pkl", "summary.json"):
         shutil.copy2(run_dir / name, target / name)
-    unit = next(u for u in record["amortized"] if u["seed"] == 0)
     lines = ["# Shipped amortized PPO policy", "",
              "Rebuilt by `NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5` (training seed 0, "
              "fixed in advance; the other seeds' scores are in results/rl.md).", "",
@@ -271,7 +278,7 @@ def ship_policy(run_dir: Path, record: dict, target: Path) -> None:
              'rows = evaluate_predictor(policy, [{"scenario": "paper", "clearance_mm": 0.3, "payload_kg": 2.0}], draws=range(8))',
              'print(rows[0]["best_gains"], rows[0]["val_cost"])', "```", "",
              "| held-out scenario | J (mean over draws) | SE | gains |", "|---|---|---|---|"]
-    for row in unit["rows"]:
+    for row in rows:
         gains = ", ".join(f"{g:.2f}" for g in np.atleast_1d(row["best_gains"]))
         lines.append(f"| {row['scenario']} | {row['val_cost']:.4f} | {row['val_se']:.4f} | ({gains}) |")
     (target / "README.md").write_text("\n".join(lines) + "\n")
@@ -401,7 +408,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--curve-draws", type=int, default=8)
     parser.add_argument("--eval-every", type=int, default=1000)
     parser.add_argument("--out", default=str(ROOT / "results"))
-    parser.add_argument("--work", default=str(ROOT / "runs" / "rl-study"))
+    parser.add_argument("--work", default=str(ROOT / "runs" / "rl-study"),
+                        help="per-run artefacts: models, logs, rows (large, not committed)")
+    parser.add_argument("--units", default=None,
+                        help="finished units' JSON, the resume point (default: <--out>/rl_units)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--toy", action="store_true", help="tiny sizes on `short`: checks the pipeline only")
     return parser
@@ -416,11 +426,11 @@ def main(argv=None) -> int:
     args.per_scenario_tuners = [name for name in args.per_scenario_tuners.split(",") if name]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    args.units = args.units or str(out / "rl_units")
+    from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY
+    args.ship_to = None if args.toy else str(SHIPPED_AMORTIZED_POLICY)
     started = time.perf_counter()
     record = run_study(args)
-    if not args.toy:
-        from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY
-        ship_policy(Path(args.work) / f"amortized-{args.algo}-0", record, SHIPPED_AMORTIZED_POLICY)
     png = out / "rl_learning_curves.png"
     plot_curves(record, png)
     report = write_report(record, out, png.name)

@@ -23,16 +23,16 @@ def test_a_finished_unit_is_not_computed_again(rl_study, tmp_path):
     second = rl_study.cached_unit(tmp_path, "unit", compute)
     assert first == second == {"cost": 0.5, "gains": [1.0, 2.0]}
     assert len(calls) == 1
-    assert not list((tmp_path / "units").glob("*.tmp"))
+    assert not list(tmp_path.glob("*.tmp")) and (tmp_path / "unit.json").exists()
 
 
-def test_a_work_folder_refuses_other_settings(rl_study, tmp_path):
+def test_a_units_folder_refuses_other_settings(rl_study, tmp_path):
     args = rl_study.build_parser().parse_args([])
-    rl_study.check_work_settings(tmp_path, args)
-    rl_study.check_work_settings(tmp_path, args)  # same settings: resumes
+    rl_study.check_unit_settings(tmp_path, args)
+    rl_study.check_unit_settings(tmp_path, args)  # same settings: resumes
     changed = argparse.Namespace(**dict(vars(args), tuner_budget=args.tuner_budget + 1))
     with pytest.raises(SystemExit, match="tuner_budget"):
-        rl_study.check_work_settings(tmp_path, changed)
+        rl_study.check_unit_settings(tmp_path, changed)
 
 
 def synthetic_record(rl_study, policy_cost: float) -> dict:
@@ -85,7 +85,7 @@ def test_shipping_copies_seed_0_and_writes_its_scores(rl_study, tmp_path):
         for row in unit["rows"]:
             row["best_gains"] = [1.0, 2.0, 3.0]
     target = tmp_path / "shipped"
-    rl_study.ship_policy(run, record, target)
+    rl_study.ship_policy(run, record["amortized"][0]["rows"], target)
     assert (target / "model.zip").read_bytes() == b"model.zip"
     readme = (target / "README.md").read_text()
     assert "training seed 0" in readme and "| scenario 3 | 0.9500 | 0.0100 | (1.00, 2.00, 3.00) |" in readme

@@ -308,8 +308,10 @@ def test_scheduling_with_constant_gains_reproduces_the_tuning_episode():
 
 
 def test_a_scheduling_episode_returns_minus_its_cost_finished_or_diverged():
-    # Constant gains at the top of the box with the lowest third gain diverge on `tiny` at
-    # 0.263 s; the top of the box runs every segment.
+    # Constant gains at the bottom of the box but for the top Ki diverge on `tiny` in the 9th of
+    # 15 segments: well before the end, since the moment of divergence moves with the CPU's
+    # rounding (near the end it did: 0.263 s of 0.3 s for (1, 1, -1) on znver3, 0.3 s on znver4).
+    # The top of the box runs every segment.
     def run(action):
         env = gym.make(fj_gym.ENV_ID, scenario=TINY, mode="scheduling", segment_s=0.02,
                        normalize_actions=True)
@@ -322,7 +324,7 @@ def test_a_scheduling_episode_returns_minus_its_cost_finished_or_diverged():
         return rewards, info
 
     finished_rewards, finished = run([1.0, 1.0, 1.0])
-    diverged_rewards, diverged = run([1.0, 1.0, -1.0])
+    diverged_rewards, diverged = run([-1.0, 1.0, -1.0])
     assert not finished["diverged"] and len(finished_rewards) == 15
     assert sum(finished_rewards) == pytest.approx(-finished["episode_metrics"]["cost"], rel=1e-12)
     assert 1.0 < finished["episode_metrics"]["cost"] < 100.0

@@ -2,8 +2,11 @@
 
 A change that moves or renames code without changing arithmetic must leave
 both runs bit-identical. On the CPU and library versions the references were
-saved with, the comparison is exact; elsewhere (another SIMD width can round
-a reduction differently) it allows a few ULPs over these short runs.
+saved with, the comparison is exact. Elsewhere another SIMD width rounds a
+reduction differently, and the stiff contact and stick-slip grow those last-bit
+differences: measured from znver3 references on znver4, up to 6e-7 of a signal's
+largest value (closed-loop normal force) after 0.7 s. There the check allows 1e-5
+of each signal's largest value, about 15 times that spread.
 """
 from __future__ import annotations
 
@@ -28,5 +31,6 @@ def test_trajectories_match_saved_references(script):
         if same_platform:
             assert np.array_equal(array, reference), f"{name}: not bit-identical to the saved reference"
         else:
-            np.testing.assert_allclose(array, reference, rtol=1e-9, atol=1e-12, err_msg=name)
+            scale = float(np.abs(reference).max())
+            np.testing.assert_allclose(array, reference, rtol=0.0, atol=1e-5 * scale, err_msg=name)
 

@@ -78,11 +78,16 @@ def test_controller_settings_validate_the_pid_choices():
 
 
 def test_scale_derivation_reproduces_the_default_kappas():
-    from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_FACTOR, derive_pid_scales
+    from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_BISECTIONS, DEFAULT_FACTOR, derive_pid_scales
 
     derived = derive_pid_scales("demand", "paper")
     defaults = ControllerGains()
-    np.testing.assert_allclose(derived.kappa, (defaults.kappa_p, defaults.kappa_i, defaults.kappa_d), rtol=2e-3)
+    default_kappa = np.array([defaults.kappa_p, defaults.kappa_i, defaults.kappa_d])
+    # Within the derivation's resolution, one bisection step (2^(1/32), 2.2%): the stability edge
+    # is sharp, and on another CPU the rounding can put it one step over (κ_D on znver4: −2.0%)
+    # while κ_P and κ_I reproduce to the defaults' 3 digits.
+    steps = np.abs(np.log2(derived.kappa / default_kappa)) * 2 ** DEFAULT_BISECTIONS
+    assert np.all(steps <= 1.0 + 0.1), (derived.kappa, default_kappa)
     for stable, critical, edge, kappa in zip(derived.stable_gain, derived.critical_gain, BOX_EDGE, derived.kappa):
         assert stable < critical <= stable * 2 ** (1 / 32) * (1 + 1e-12)
         assert kappa * DEFAULT_FACTOR * edge == pytest.approx(critical)

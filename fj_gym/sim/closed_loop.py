@@ -303,9 +303,33 @@ def _loop_lists(episodes) -> tuple:
     if last is not None and len(last[0]) == len(members) and all(
             a is x and b is y and c is z for (a, b, c), (x, y, z) in zip(last[0], members)):
         return last[1:]
-    lists = tuple(typed.List([member[k] for member in members]) for k in range(3))
+    lists = tuple(_typed_list([member[k] for member in members]) for k in range(3))
     _LAST_LOOP_LISTS = (members, *lists)
     return lists
+
+
+def _typed_list(items: list) -> typed.List:
+    """`typed.List(items)` built by cached compiled functions.
+
+    `typed.List`'s own methods are compiled anew in every process for each item type, about 4 s
+    for the three types here; these two are compiled once and loaded from numba's cache.
+    """
+    result = _list_of_one(items[0])
+    for item in items[1:]:
+        _append_to_list(result, item)
+    return result
+
+
+@njit(cache=True)
+def _list_of_one(item):
+    result = typed.List()
+    result.append(item)
+    return result
+
+
+@njit(cache=True)
+def _append_to_list(items, item):
+    items.append(item)
 
 
 def run_episodes(episodes, pid_gains, pid_on, tick_end=None) -> float:

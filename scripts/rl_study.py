@@ -212,17 +212,7 @@ def run_study(args) -> dict:
                                  evaluations=tuned["evaluations"])[0]
         return {"tuner": tuner, "seed": seed, "tuned": tuned, "row": row}
 
-    record["constants"]["amortized"] = [cached_unit(units, f"constant-held-out-{seed}",
-                                                    lambda: constant(held_out, seed)) for seed in seeds]
-    for index, scenario in enumerate(held_out):
-        for tuner in args.per_scenario_tuners:
-            for seed in seeds:
-                record["per_scenario"].append(cached_unit(
-                    units, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
-    record["paper"] = cached_unit(units, "paper-gains", lambda: evaluate_predictor(
-        ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws, kind="reference"))
-
-    # 3. the gain scheduler and the best constant gains of its scenario
+    # 3. the gain scheduler (trained on its scenario's training draws)
     schedule_env = {"scenario": args.scenario, "segment_s": args.segment_s}
 
     def scheduler(seed):
@@ -239,8 +229,23 @@ def run_study(args) -> dict:
                                   seeds=(seed,), draws=draws)
         return {"seed": seed, "summary": summary, "rows": rows}
 
+    record["constants"]["amortized"] = [cached_unit(units, f"constant-held-out-{seed}",
+                                                    lambda: constant(held_out, seed)) for seed in seeds]
+    # The training units next, the scoring and tuning units after them: training wall time is a
+    # result (keep the machine quiet), the others' is not (the session's tests may run beside them).
+    for seed in seeds:
+        record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
     for seed in seeds:
         record["scheduler"].append(cached_unit(units, f"scheduler-{args.algo}-{seed}", lambda: scheduler(seed)))
+    for index, scenario in enumerate(held_out):
+        for tuner in args.per_scenario_tuners:
+            for seed in seeds:
+                record["per_scenario"].append(cached_unit(
+                    units, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
+    record["paper"] = cached_unit(units, "paper-gains", lambda: evaluate_predictor(
+        ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws, kind="reference"))
+
+    # the best constant gains of the scheduler's scenario
     record["constants"]["scheduler"] = [cached_unit(units, f"constant-{args.scenario}-{seed}",
                                                     lambda: constant([{"scenario": args.scenario}], seed))
                                         for seed in seeds]
@@ -254,9 +259,6 @@ def run_study(args) -> dict:
         "scheduler": [evaluate_predictor(ConstantGains(tuple(c["tuned"]["gains"])), [{"scenario": args.scenario}],
                                          draws=curve_draws)[0]["val_cost"] for c in record["constants"]["scheduler"]],
     })
-    # the amortized seeds last: they are the longest units, and their wall time is a result
-    for seed in seeds:
-        record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
 

@@ -269,8 +269,9 @@ def test_the_log_cost_reward_is_monotone_and_bounded():
 def test_the_shipped_amortized_policy_loads_and_proposes_gains_in_the_box():
     from baselines.rl.evaluate import SHIPPED_AMORTIZED_POLICY, NormalizedPolicy
 
-    if not (SHIPPED_AMORTIZED_POLICY / "model.zip").exists():
-        pytest.skip("no policy shipped yet: scripts/rl_study.py writes it when the study ends")
+    shipped = {path.name: path.stat().st_size for path in SHIPPED_AMORTIZED_POLICY.iterdir()}
+    assert {"model.zip", "vecnormalize.pkl", "summary.json", "README.md"} <= set(shipped)
+    assert sum(shipped.values()) < 4 * 2**20  # "a few MB at most"
     policy = NormalizedPolicy.load(SHIPPED_AMORTIZED_POLICY)
     import gymnasium as gym
 

@@ -233,10 +233,13 @@ def run_study(args) -> dict:
                                                     lambda: constant(held_out, seed)) for seed in seeds]
     # The training units next, the scoring and tuning units after them: training wall time is a
     # result (keep the machine quiet), the others' is not (the session's tests may run beside them).
-    for seed in seeds:
-        record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}", lambda: amortized(seed)))
-    for seed in seeds:
-        record["scheduler"].append(cached_unit(units, f"scheduler-{args.algo}-{seed}", lambda: scheduler(seed)))
+    if not args.skip_training:
+        for seed in seeds:
+            record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}",
+                                                   lambda: amortized(seed)))
+        for seed in seeds:
+            record["scheduler"].append(cached_unit(units, f"scheduler-{args.algo}-{seed}",
+                                                   lambda: scheduler(seed)))
     for index, scenario in enumerate(held_out):
         for tuner in args.per_scenario_tuners:
             for seed in seeds:
@@ -259,6 +262,8 @@ def run_study(args) -> dict:
         "scheduler": [evaluate_predictor(ConstantGains(tuple(c["tuned"]["gains"])), [{"scenario": args.scenario}],
                                          draws=curve_draws)[0]["val_cost"] for c in record["constants"]["scheduler"]],
     })
+    if args.skip_training:
+        return None
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
 
@@ -415,6 +420,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--units", default=None,
                         help="finished units' JSON, the resume point (default: <--out>/rl_units)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--skip-training", action="store_true",
+                        help="run only the tuning and scoring units (their wall time is no result, so they "
+                             "may share the machine) and stop before the report")
     parser.add_argument("--toy", action="store_true", help="tiny sizes on `short`: checks the pipeline only")
     return parser
 
@@ -433,6 +441,10 @@ def main(argv=None) -> int:
     args.ship_to = None if args.toy else str(SHIPPED_AMORTIZED_POLICY)
     started = time.perf_counter()
     record = run_study(args)
+    if record is None:
+        print("rl_study: tuning and scoring units done; rerun without --skip-training for the training units "
+              "and the report")
+        return 0
     png = out / "rl_learning_curves.png"
     plot_curves(record, png)
     report = write_report(record, out, png.name)

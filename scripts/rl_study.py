@@ -168,6 +168,26 @@ def check_unit_settings(units: Path, args) -> None:
         "Delete this folder to rebuild them all.\n")
 
 
+def warm_up_compiled_code(env_kwargs_list, n_envs: int = 2) -> float:
+    """Compile (or load from numba's cache) what training calls, before any training clock starts.
+
+    A fresh checkout or a changed numba module recompiles for minutes at the first vector-env
+    reset; counted inside a training unit, that would be JIT time reported as training time.
+    Returns the seconds spent.
+    """
+    import gymnasium as gym
+
+    from fj_gym.envs import ENV_ID
+
+    started = time.perf_counter()
+    for env_kwargs in env_kwargs_list:
+        envs = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+        envs.reset(seed=0)
+        envs.step(np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype))
+        envs.close()
+    return time.perf_counter() - started
+
+
 def run_study(args) -> dict:
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
@@ -233,6 +253,11 @@ def run_study(args) -> dict:
                                                     lambda: constant(held_out, seed)) for seed in seeds]
     # The training units next, the scoring and tuning units after them: training wall time is a
     # result (keep the machine quiet), the others' is not (the session's tests may run beside them).
+    training_units = [f"{kind}-{args.algo}-{seed}" for kind in ("amortized", "scheduler") for seed in seeds]
+    if not args.skip_training and not all((units / f"{name}.json").exists() for name in training_units):
+        warm_s = warm_up_compiled_code([{"scenario": args.scenario, "randomize": dict(RANDOMIZE)},
+                                        dict(schedule_env, scenario_set="train", mode="scheduling")])
+        print(f"rl_study: compiled code warm in {warm_s:.0f} s (not counted in any training unit)", flush=True)
     if not args.skip_training:
         for seed in seeds:
             record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}",

@@ -138,6 +138,14 @@ class AskTellTuner(ABC):
         best_x = None if self._best.x is None else self._best.x.copy()
         return TunerResult(best_x=best_x, best_cost=self._best.cost, evaluations=len(self._told_points))
 
+    def reported_points(self) -> dict[str, np.ndarray]:
+        """Named points (d,) the tuner reports beside its incumbent, in its own coordinates.
+
+        For a point the caller should score besides ``result.best_x`` (an RL tuner's final
+        deterministic policy, say); fj-bench validates each on the same held-out draws. Default none.
+        """
+        return {}
+
     def close(self) -> None:
         """Release resources (threads, studies). Safe to call more than once."""
 

@@ -46,6 +46,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+#: the fj-bench folder with `ppo-tuner` beside the other tuners
+DEFAULT_BENCH = ROOT / "results" / "bench" / "paper"
 #: held-out (clearance [mm], payload [kg]) pairs: inside the training ranges, never a training draw
 HELD_OUT = ((0.05, 1.0), (0.2, 4.0), (0.35, 0.5), (0.45, 3.0))
 RANDOMIZE = {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}
@@ -188,6 +190,43 @@ def warm_up_compiled_code(env_kwargs_list, n_envs: int = 2) -> float:
     return time.perf_counter() - started
 
 
+def machine_record(n_envs: int) -> dict:
+    """Where a training unit ran: the CPU, and a calibration measured just before it.
+
+    The calibration is the wall time of one vector-env step of `n_envs` episodes of the paper
+    task at the paper gains, the training's own unit of work: the study's seeds may run on
+    different machines (one per session), so their wall times are compared through it.
+    """
+    import os
+
+    import gymnasium as gym
+    import numba
+
+    from fj_gym.envs import ENV_ID
+    from fj_gym.task.reference_points import PAPER_GAINS
+
+    cpu = {}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            key = key.strip()
+            if key in ("model name", "cpu family", "model", "cpu MHz") and key not in cpu:
+                cpu[key] = value.strip()
+            if key == "flags" and "avx512" not in cpu:
+                cpu["avx512"] = "avx512f" in value.split()
+    except OSError:
+        pass
+    envs = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", scenario="paper")
+    envs.reset(seed=0)
+    action = np.tile(np.asarray(PAPER_GAINS, dtype=envs.action_space.dtype), (n_envs, 1))
+    started = time.perf_counter()
+    envs.step(action)
+    step_s = time.perf_counter() - started
+    envs.close()
+    return {"cpu": cpu, "cores": os.cpu_count(), "numba_threads": numba.get_num_threads(), "n_envs": n_envs,
+            "paper_vector_step_s": step_s}
+
+
 def run_study(args) -> dict:
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
@@ -209,12 +248,13 @@ def run_study(args) -> dict:
                              env_kwargs={"scenario": args.scenario, "randomize": dict(RANDOMIZE)},
                              eval_scenarios=held_out, eval_draws=args.curve_draws, eval_every=args.eval_every,
                              progress=not args.no_progress)
+        machine = machine_record(args.n_envs)
         summary = train(config)
         rows = evaluate_predictor(NormalizedPolicy.load(out), held_out, seeds=(seed,), draws=draws,
                                   extra={"train_wall_s": summary["train_wall_s"]})
         if seed == 0 and args.ship_to:
             ship_policy(out, rows, Path(args.ship_to))  # now: the run folder need not outlive the session
-        return {"seed": seed, "summary": summary, "rows": rows}
+        return {"seed": seed, "summary": summary, "rows": rows, "machine": machine}
 
     # 2. the best single constant gains for all held-out scenarios, and per-scenario tuners from scratch
     def constant(scenarios, seed):
@@ -244,10 +284,11 @@ def run_study(args) -> dict:
                                          "segment_s": args.segment_s},
                              eval_scenarios=[schedule_env], eval_draws=args.curve_draws, eval_every=args.eval_every,
                              progress=not args.no_progress)
+        machine = machine_record(args.n_envs)
         summary = train(config)
         rows = evaluate_predictor(NormalizedPolicy.load(out), [dict(schedule_env, mode="scheduling")],
                                   seeds=(seed,), draws=draws)
-        return {"seed": seed, "summary": summary, "rows": rows}
+        return {"seed": seed, "summary": summary, "rows": rows, "machine": machine}
 
     record["constants"]["amortized"] = [cached_unit(units, f"constant-held-out-{seed}",
                                                     lambda: constant(held_out, seed)) for seed in seeds]
@@ -327,6 +368,62 @@ def beats(policy_costs, constant_costs, se) -> str:
     return f"no difference beyond 2 SE ({gap:+.4f}, 2 SE = {2 * se:.4f})"
 
 
+def wall_time_line(runs: list[dict], label: str) -> str:
+    """Training wall times per seed (learning-curve scoring excluded), with each machine's calibration.
+
+    Seeds may have run on different machines; where a unit recorded its machine, its wall time
+    is also given scaled to the fastest recorded machine (wall × fastest / own calibration step).
+    """
+    walls = [run["summary"]["train_wall_s"] - run["summary"].get("learning_curve_wall_s", 0.0) for run in runs]
+    steps = [run.get("machine", {}).get("paper_vector_step_s") for run in runs]
+    known = [step for step in steps if step]
+    parts = []
+    for run, wall, step in zip(runs, walls, steps):
+        text = f"seed {run['seed']} {wall / 60:.1f} min"
+        if step:
+            cpu = run["machine"].get("cpu", {})
+            text += (f" (calibration step {step:.2f} s on {cpu.get('model name', '?')} family {cpu.get('cpu family', '?')}"
+                     f" model {cpu.get('model', '?')}; {wall * min(known) / step / 60:.1f} min scaled)")
+        else:
+            text += " (machine not recorded)"
+        parts.append(text)
+    return (f"Training wall time of the {label} (2 cores, without scoring the learning curve): median "
+            f"{np.median(walls) / 60:.1f} min, max {np.max(walls) / 60:.1f} min; " + "; ".join(parts) + ".")
+
+
+def bench_lines(bench: Path) -> list[str]:
+    """`ppo-tuner`'s rows in the fj-bench tables of `bench` (read from its summary.csv and runs.jsonl)."""
+    import csv
+
+    from fj_gym.bench.storage import RUNS_FILE, read_runs
+
+    command = (f"`fj-bench run paper --out {bench.relative_to(ROOT) if bench.is_relative_to(ROOT) else bench}` "
+               "(then `fj-bench report` on the same folder)")
+    summary = bench / "summary.csv"
+    if not summary.exists():
+        return [f"No fj-bench results in {bench}: {command} writes them."]
+    lines = [f"`ppo-tuner` runs in fj-bench beside the other tuners at the same budget, every env step one "
+             f"evaluation; from {command}. Validated J of the final incumbent, median [IQR] over seeds, "
+             "SE of the validation mean, and the verdict against `afsa`:", "",
+             "| scenario | budget | tuner | runs | median [IQR] J | SE | vs afsa |", "|---|---|---|---|---|---|---|"]
+    with summary.open() as handle:
+        for row in csv.DictReader(handle):
+            name = row["tuner"] if row["kind"] == "tuner" else f"*{row['tuner']}*"
+            lines.append(f"| {row['scenario']} | {row['budget']} | {name} | {row['runs']} | "
+                         f"{float(row['median']):.4g} [{float(row['q1']):.4g}, {float(row['q3']):.4g}] | "
+                         f"{float(row['median_se']):.2g} | {row['verdict']} |")
+    policy = [r["policy_val_cost"] for r in read_runs(bench / RUNS_FILE)
+              if r.get("tuner") == "ppo-tuner" and r.get("policy_val_cost") is not None]
+    if policy:
+        q1, median, q3 = np.percentile(policy, [25, 50, 75])
+        lines += ["", f"The deterministic policy's final gains (the budget's last evaluation), validated on the "
+                  f"same draws: median {median:.4g} [{q1:.4g}, {q3:.4g}] over {len(policy)} runs."]
+    else:
+        lines += ["", "The deterministic policy's final gains are not validated in these rows (written before "
+                  "fj-bench scored reported points); rerun the ppo-tuner cells to add them."]
+    return lines
+
+
 def write_report(record: dict, out: Path, png_name: str) -> Path:
     args = record["args"]
     held_out = held_out_scenarios(args["scenario"])
@@ -367,10 +464,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     wins = sum(verdict.startswith("yes") for verdict in verdicts)
     lines += ["", f"**Outcome**: the amortized policy beats the best single constant gains beyond twice the "
               f"validation SE on {wins} of {len(held_out)} held-out scenarios."]
-    walls = [run["summary"]["train_wall_s"] - run["summary"].get("learning_curve_wall_s", 0.0)
-             for run in record["amortized"]]
-    lines += ["", f"Training wall time of the amortized policy (without scoring the learning curve): median "
-              f"{np.median(walls) / 60:.1f} min (max {np.max(walls) / 60:.1f} min) per seed.", ""]
+    lines += ["", wall_time_line(record["amortized"], "amortized policy"), ""]
     lines += ["## Gain scheduler", "",
               f"Gains change every {args['segment_s']} s; trained {record['scheduler'][0]['summary']['timesteps']} steps on the "
               f"training draws of `{args['scenario']}`.", "",
@@ -384,11 +478,10 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               + ", ".join(c["tuned"].get("source", "tuner") for c in record["constants"]["scheduler"])
               + f") | {fmt(constant)} | |", "",
               f"**Outcome**: time-varying gain scheduling {'beats' if verdict.startswith('yes') else 'does not beat'} "
-              "the best fixed PID on this arm beyond twice the validation SE.", ""]
-    lines += ["## Budgeted RL tuner", "",
-              "`ppo-tuner` runs in fj-bench beside the other tuners: "
-              "`fj-bench run paper --tuners ppo-tuner --out results/bench/paper && fj-bench report results/bench/paper`.",
-              "", f"![learning curves]({png_name})", ""]
+              "the best fixed PID on this arm beyond twice the validation SE.", "",
+              wall_time_line(record["scheduler"], "scheduler"), ""]
+    lines += ["## Budgeted RL tuner", ""] + bench_lines(Path(args.get("bench") or DEFAULT_BENCH))
+    lines += ["", f"![learning curves]({png_name})", ""]
     path = out / "rl.md"
     path.write_text("\n".join(lines))
     return path
@@ -444,6 +537,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="per-run artefacts: models, logs, rows (large, not committed)")
     parser.add_argument("--units", default=None,
                         help="finished units' JSON, the resume point (default: <--out>/rl_units)")
+    parser.add_argument("--bench", default=None,
+                        help="fj-bench folder whose tables give the budgeted RL tuner's rows "
+                             "(default: results/bench/paper)")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--skip-training", action="store_true",
                         help="run only the tuning and scoring units (their wall time is no result, so they "

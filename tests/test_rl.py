@@ -279,3 +279,18 @@ def test_the_shipped_amortized_policy_loads_and_proposes_gains_in_the_box():
     observation, _ = env.reset(seed=0)
     action, _ = policy.predict(observation[None], deterministic=True)
     assert action.shape == (1, 3) and np.all(np.abs(action) <= 1.0)
+
+
+def test_fj_bench_validates_the_final_policy_beside_the_incumbent(tmp_path):
+    from fj_gym.bench import plans, runner
+    from fj_gym.bench.report import build_report
+    from fj_gym.bench.storage import RunStore
+
+    row = runner.run_cell(runner.Cell("toy", "tuner", "ppo-tuner", "toy", 0, 20), runner.provenance())
+    assert row["error"] is None and row["reported_points"] == ["policy"]
+    problem = plans.SCENARIOS["toy"].make_problem(20, 0)
+    validation = problem.validate(np.array([row["policy_gains"]]))
+    assert row["policy_val_cost"] == float(validation.mean[0]) and row["policy_val_se"] == float(validation.se[0])
+    RunStore(tmp_path).append(row)
+    build_report(tmp_path)
+    assert "| ppo-tuner | policy | 1 |" in (tmp_path / "summary.md").read_text()

@@ -89,3 +89,32 @@ def test_shipping_copies_seed_0_and_writes_its_scores(rl_study, tmp_path):
     assert (target / "model.zip").read_bytes() == b"model.zip"
     readme = (target / "README.md").read_text()
     assert "training seed 0" in readme and "| scenario 3 | 0.9500 | 0.0100 | (1.00, 2.00, 3.00) |" in readme
+
+
+def test_wall_times_of_seeds_on_different_machines_are_scaled_by_their_calibration(rl_study):
+    def run(seed, wall_min, step_s):
+        machine = {"paper_vector_step_s": step_s, "cpu": {"model name": "AMD EPYC"}} if step_s else {}
+        return {"seed": seed, "summary": {"train_wall_s": 60.0 * wall_min + 30.0, "learning_curve_wall_s": 30.0},
+                "machine": machine}
+
+    line = rl_study.wall_time_line([run(0, 12.0, None), run(1, 10.0, 2.0), run(2, 20.0, 4.0)], "policy")
+    assert "median 12.0 min, max 20.0 min" in line
+    assert "seed 0 12.0 min (machine not recorded)" in line
+    assert "seed 1 10.0 min (calibration step 2.00 s" in line and "seed 2 20.0 min (calibration step 4.00 s" in line
+    assert line.count("; 10.0 min scaled)") == 2  # the slower machine's 20 min are 10 min on the faster one
+
+
+def test_the_report_takes_the_budgeted_tuner_rows_from_the_bench_folder(rl_study, tmp_path):
+    import json
+
+    assert "writes them" in rl_study.bench_lines(tmp_path)[0]
+    header = "scenario,budget,tuner,kind,runs,median,q1,q3,median_se,verdict"
+    (tmp_path / "summary.csv").write_text(f"{header}\npaper,25,no-pid,reference,1,1,1,1,0,better\n"
+                                          "paper,25,ppo-tuner,tuner,15,0.997,0.945,1.002,0.0051,n.s.\n")
+    rows = [{"plan": "paper", "kind": "tuner", "tuner": "ppo-tuner", "scenario": "paper", "budget": 25, "seed": seed,
+             "policy_val_cost": cost} for seed, cost in enumerate((0.9, 1.0, 1.1))]
+    (tmp_path / "runs.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
+    text = "\n".join(rl_study.bench_lines(tmp_path))
+    assert "| paper | 25 | ppo-tuner | 15 | 0.997 [0.945, 1.002] | 0.0051 | n.s. |" in text
+    assert "| paper | 25 | *no-pid* |" in text
+    assert "median 1 [0.95, 1.05] over 3 runs" in text

@@ -21,8 +21,9 @@ What it reports:
   training, **including** the deterministic policy's final proposal, because
 * with `final_policy_evaluation=True` (default) the last evaluation of the budget is reserved
   for the deterministic policy's action after training; that point and its training cost are
-  `policy_x` and `policy_cost` (in the tuner's coordinates: the unit box in `fj-bench`), so a
-  study can validate it separately (scripts/rl_study.py does).
+  `policy_x` and `policy_cost` (in the tuner's coordinates: the unit box in `fj-bench`), and
+  `reported_points()` returns it as ``{"policy": policy_x}``, so `fj-bench` validates it on the
+  same held-out draws as the incumbent (row fields `policy_val_cost`, `policy_val_se`).
 
 torch and stable-baselines3 are imported when a tuner is built, not when this module registers it.
 """
@@ -232,6 +233,10 @@ class RLTuner(AskTellTuner):
             self._to_learner.put(rewards)
         else:
             self._phase = "policy"  # a cut-short last batch ends training: the agent never sees it
+
+    def reported_points(self) -> dict[str, np.ndarray]:
+        """{'policy': policy_x} once the final policy's point was evaluated (fj-bench validates it)."""
+        return {} if self.policy_x is None else {"policy": self.policy_x.copy()}
 
     def _stop(self) -> dict:
         return {"policy_evaluated": True} if self._phase == "done" and self.policy_x is not None else {}

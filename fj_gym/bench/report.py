@@ -142,11 +142,38 @@ def markdown(summaries, rows, directory=None) -> str:
             lines.append(f"| {s.tuner} | {_joints(s.ripple_Nmm)} | {_joints(s.settling_s)} "
                          f"| {_joints(s.tracking_rms_mrad)} |")
         lines.append("")
+        lines += _reported_points_table([r for r in rows if r.get("kind") == "tuner" and not r.get("error")
+                                         and r["scenario"] == scenario and r["budget"] == budget])
     errors = [r for r in rows if r.get("error")]
     if errors:
         lines += ["## Errors", ""] + [f"- {r['tuner']} / {r['scenario']} / seed {r['seed']} / budget "
                                       f"{r['budget']}: {r['error']}" for r in errors] + [""]
     return "\n".join(lines)
+
+
+def _reported_points_table(rows) -> list:
+    """Lines for the points tuners report beside their incumbent (e.g. `ppo-tuner`'s final policy)."""
+    by_point = defaultdict(list)
+    for row in rows:
+        for name in row.get("reported_points") or ():
+            if row.get(f"{name}_val_cost") is not None:
+                by_point[(row["tuner"], name)].append(row)
+    if not by_point:
+        return []
+    lines = ["Points reported beside the incumbent, validated on the same draws (median [IQR] over seeds; "
+             "*same*: runs whose incumbent is that point):", "",
+             "| tuner | point | runs | median [IQR] J | SE | incumbent median [IQR] J | same |", "|---|---|---|---|---|---|---|"]
+    for (tuner, name), point_rows in sorted(by_point.items()):
+        point = [r[f"{name}_val_cost"] for r in point_rows]
+        incumbent = [r["val_cost"] for r in point_rows]
+        q1, median, q3 = np.percentile(point, [25, 50, 75])
+        i1, imedian, i3 = np.percentile(incumbent, [25, 50, 75])
+        same = sum(r.get(f"{name}_gains") == r.get("best_gains") for r in point_rows)
+        se = float(np.median([r[f"{name}_val_se"] for r in point_rows]))
+        lines.append(f"| {tuner} | {name} | {len(point_rows)} | {_number(float(median))} [{_number(float(q1))}, "
+                     f"{_number(float(q3))}] | {_number(se, 2)} | {_number(float(imedian))} [{_number(float(i1))}, "
+                     f"{_number(float(i3))}] | {same} / {len(point_rows)} |")
+    return lines + [""]
 
 
 # -------------------------------------------------------------------- plots

@@ -199,10 +199,12 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
         raise RuntimeError("the tuner evaluated nothing")
     marks = registry.checkpoints(cell.budget)
     incumbents = [unit_problem.incumbent_at(mark) for mark in marks]
-    # One validation call for the distinct incumbents: it is not charged, but it is the slow part.
+    # Points the tuner reports beside its incumbent (an RL tuner's final policy) are scored alike.
+    reported = {name: unit_problem.to_gains(point)[0] for name, point in sorted(tuner.reported_points().items())}
+    # One validation call for the distinct points: it is not charged, but it is the slow part.
     distinct: dict[bytes, int] = {}
     points = []
-    for gains, _ in incumbents:
+    for gains in [gains for gains, _ in incumbents] + list(reported.values()):
         if distinct.setdefault(point_key(gains), len(points)) == len(points):
             points.append(gains)
     points = np.array(points)
@@ -218,7 +220,12 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
                checkpoint_val_cost=[float(validation.mean[distinct[point_key(g)]]) for g, _ in incumbents],
                checkpoint_val_se=[float(validation.se[distinct[point_key(g)]]) for g, _ in incumbents],
                checkpoint_train_cost=[float(c) for _, c in incumbents],
-               validation_evaluations=int(getattr(problem, "validation_evaluations", 0)))
+               validation_evaluations=int(getattr(problem, "validation_evaluations", 0)),
+               reported_points=list(reported))
+    for name, gains in reported.items():
+        index = distinct[point_key(gains)]
+        row.update({f"{name}_gains": gains.tolist(), f"{name}_val_cost": float(validation.mean[index]),
+                    f"{name}_val_se": float(validation.se[index])})
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
 
 

@@ -20,11 +20,11 @@ Every figure is a median [IQR] over the seeds; a policy "beats" the constant gai
 their difference exceeds twice the validation SE. Per-run artefacts (models, logs, rows) go to
 `--work` (default `runs/rl-study`); each finished unit's result (a training seed, a tuner run, a
 scoring: small JSON) goes to `--units` (default `<--out>/rl_units`, committed with the results),
-so rerunning the command resumes, also on a fresh checkout. The budgeted RL tuner's row in the fj-bench tables comes from
-the bench itself: `fj-bench run paper --tuners ppo-tuner --out results/bench/paper` then
-`fj-bench report results/bench/paper`.
+so rerunning the command resumes, also on a fresh checkout. The budgeted RL tuner's rows come
+from the fj-bench tables in `--bench` (default `results/bench/paper`, written by
+`fj-bench run paper --out results/bench/paper`).
 
-Full run (about 4.5 h on this 2-core machine; see docs/rl.md); rerunning it resumes::
+Full run (4.5–7 h on 2 cores, by machine; see docs/rl.md); rerunning it resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
 

@@ -17,7 +17,7 @@ Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results
    best constant gains on the same draws as a line.
 
 Every figure is a median [IQR] over the seeds; a policy "beats" the constant gains only if
-their difference exceeds twice the validation SE. Per-run artefacts (models, logs, rows) go to
+their difference exceeds twice its SE (the two validation SEs combined). Per-run artefacts (models, logs, rows) go to
 `--work` (default `runs/rl-study`); each finished unit's result (a training seed, a tuner run, a
 scoring: small JSON) goes to `--units` (default `<--out>/rl_units`, committed with the results),
 so rerunning the command resumes, also on a fresh checkout. The budgeted RL tuner's rows come
@@ -358,8 +358,17 @@ def ship_policy(run_dir: Path, rows: list[dict], target: Path) -> None:
 
 
 # ------------------------------------------------------------------ reporting
+def combined_se(policies: list[dict], constants: list[dict], index: int) -> float:
+    """Median over seeds of the SE of (policy J − constant J) on row `index`: sqrt(se_p² + se_c²).
+
+    The constant's SE alone can be 0 (no PID scores J = 1 on every draw by definition).
+    """
+    return float(np.median([np.hypot(p["rows"][index]["val_se"], c["rows"][index]["val_se"])
+                            for p, c in zip(policies, constants)]))
+
+
 def beats(policy_costs, constant_costs, se) -> str:
-    """'yes' if the median policy J is below the median constant J by more than twice the SE."""
+    """'yes' if the median policy J is below the median constant J by more than twice `se` (their combined SE)."""
     gap = float(np.median(constant_costs) - np.median(policy_costs))
     if gap > 2 * se:
         return f"yes (by {gap:.4f} > 2 SE = {2 * se:.4f})"
@@ -448,7 +457,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     for index, scenario in enumerate(held_out):
         policy = [run["rows"][index]["val_cost"] for run in record["amortized"]]
         constant = [c["rows"][index]["val_cost"] for c in record["constants"]["amortized"]]
-        se = float(np.median([c["rows"][index]["val_se"] for c in record["constants"]["amortized"]]))
+        se = combined_se(record["amortized"], record["constants"]["amortized"], index)
         tuners = []
         for tuner in args["per_scenario_tuners"]:
             costs = [p["row"]["val_cost"] for p in record["per_scenario"]
@@ -459,11 +468,11 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
                      + f" | {record['paper'][index]['val_cost']:.4f} | {beats(policy, constant, se)} |")
     verdicts = [beats([run["rows"][i]["val_cost"] for run in record["amortized"]],
                       [c["rows"][i]["val_cost"] for c in record["constants"]["amortized"]],
-                      float(np.median([c["rows"][i]["val_se"] for c in record["constants"]["amortized"]])))
+                      combined_se(record["amortized"], record["constants"]["amortized"], i))
                 for i in range(len(held_out))]
     wins = sum(verdict.startswith("yes") for verdict in verdicts)
     lines += ["", f"**Outcome**: the amortized policy beats the best single constant gains beyond twice the "
-              f"validation SE on {wins} of {len(held_out)} held-out scenarios."]
+              f"combined validation SE on {wins} of {len(held_out)} held-out scenarios."]
     lines += ["", wall_time_line(record["amortized"], "amortized policy"), ""]
     lines += ["## Gain scheduler", "",
               f"Gains change every {args['segment_s']} s; trained {record['scheduler'][0]['summary']['timesteps']} steps on the "
@@ -471,14 +480,14 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               "| policy | held-out J | beats the best constant? |", "|---|---|---|"]
     policy = [run["rows"][0]["val_cost"] for run in record["scheduler"]]
     constant = [c["rows"][0]["val_cost"] for c in record["constants"]["scheduler"]]
-    se = float(np.median([c["rows"][0]["val_se"] for c in record["constants"]["scheduler"]]))
+    se = combined_se(record["scheduler"], record["constants"]["scheduler"], 0)
     verdict = beats(policy, constant, se)
     lines += [f"| scheduler | {fmt(policy)} | {verdict} |",
               f"| best constant gains (CMA-ES, {args['constant_budget']} evals, or no-PID or paper: "
               + ", ".join(c["tuned"].get("source", "tuner") for c in record["constants"]["scheduler"])
               + f") | {fmt(constant)} | |", "",
               f"**Outcome**: time-varying gain scheduling {'beats' if verdict.startswith('yes') else 'does not beat'} "
-              "the best fixed PID on this arm beyond twice the validation SE.", "",
+              "the best fixed PID on this arm beyond twice the combined validation SE.", "",
               wall_time_line(record["scheduler"], "scheduler"), ""]
     lines += ["## Budgeted RL tuner", ""] + bench_lines(Path(args.get("bench") or DEFAULT_BENCH))
     lines += ["", f"![learning curves]({png_name})", ""]

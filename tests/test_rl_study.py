@@ -118,3 +118,13 @@ def test_the_report_takes_the_budgeted_tuner_rows_from_the_bench_folder(rl_study
     assert "| paper | 25 | ppo-tuner | 15 | 0.997 [0.945, 1.002] | 0.0051 | n.s. |" in text
     assert "| paper | 25 | *no-pid* |" in text
     assert "median 1 [0.95, 1.05] over 3 runs" in text
+
+
+def test_the_verdict_counts_the_policy_se_when_the_constant_has_none(rl_study):
+    # no PID scores J = 1 on every draw (SE 0): a policy 0.05 better with SE 0.05 is a tie
+    policies = [{"rows": [{"val_se": 0.05}]}] * 5
+    constants = [{"rows": [{"val_se": 0.0}]}] * 5
+    se = rl_study.combined_se(policies, constants, 0)
+    assert se == 0.05
+    assert rl_study.beats([0.95] * 5, [1.0] * 5, se).startswith("no difference")
+    assert rl_study.beats([0.85] * 5, [1.0] * 5, se).startswith("yes")

@@ -294,3 +294,12 @@ def test_fj_bench_validates_the_final_policy_beside_the_incumbent(tmp_path):
     RunStore(tmp_path).append(row)
     build_report(tmp_path)
     assert "| ppo-tuner | policy | 1 |" in (tmp_path / "summary.md").read_text()
+
+
+def test_a_reported_point_named_like_a_row_field_is_an_error_row(monkeypatch):
+    from baselines.rl.tuner import RLTuner
+    from fj_gym.bench import runner
+
+    monkeypatch.setattr(RLTuner, "reported_points", lambda self: {"best": self.policy_x})
+    row = runner.run_cell(runner.Cell("toy", "tuner", "ppo-tuner", "toy", 0, 10), runner.provenance())
+    assert "collides with a row field" in row["error"]

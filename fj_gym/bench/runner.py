@@ -224,8 +224,12 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
                reported_points=list(reported))
     for name, gains in reported.items():
         index = distinct[point_key(gains)]
-        row.update({f"{name}_gains": gains.tolist(), f"{name}_val_cost": float(validation.mean[index]),
-                    f"{name}_val_se": float(validation.se[index])})
+        fields = {f"{name}_gains": gains.tolist(), f"{name}_val_cost": float(validation.mean[index]),
+                  f"{name}_val_se": float(validation.se[index])}
+        if not name.isidentifier() or any(key in row for key in fields):
+            raise ValueError(f"{cell.tuner}.reported_points(): the name {name!r} is not an identifier or "
+                             "collides with a row field")
+        row.update(fields)
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
 
 

@@ -2,8 +2,9 @@
 
 Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results`, the default):
 
-1. **Amortized tuner**: `--seeds` PPO policies (tuning mode) trained over randomized clearance
-   (0–0.5 mm) and payload (0–5 kg), each scored on the held-out validation draws of
+1. **Amortized tuner**: `--seeds` PPO policies (tuning mode) trained over clearance (0–0.5 mm
+   per joint) and payload (0–5 kg), a fixed sample of `--amortized-draws` training-set draws
+   of those ranges (their no-PID baselines simulated once, not at every reset), each scored on the held-out validation draws of
    HELD_OUT scenarios it never trained on, proposing gains in **one evaluation** per draw;
    against (a) the best single constant gain vector for all of them (CMA-ES on the mean of their
    training-set costs, `--constant-budget` evaluations, or the no-PID or paper gains where those
@@ -51,6 +52,7 @@ DEFAULT_BENCH = ROOT / "results" / "bench" / "paper"
 #: held-out (clearance [mm], payload [kg]) pairs: inside the training ranges, never a training draw
 HELD_OUT = ((0.05, 1.0), (0.2, 4.0), (0.35, 0.5), (0.45, 3.0))
 RANDOMIZE = {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}
+TRAINING_KINDS = ("amortized", "scheduler")
 
 
 def held_out_scenarios(scenario: str, pairs=HELD_OUT) -> list[dict]:
@@ -147,8 +149,8 @@ def cached_unit(units: Path, name: str, compute):
 
 
 #: the settings a finished unit depends on; a `--units` folder holds units of one setting only
-UNIT_SETTINGS = ("algo", "scenario", "amortized_timesteps", "scheduler_timesteps", "segment_s", "n_envs",
-                 "tuner_budget", "constant_budget", "eval_draws", "curve_draws", "eval_every")
+UNIT_SETTINGS = ("algo", "scenario", "amortized_timesteps", "amortized_draws", "scheduler_timesteps", "segment_s",
+                 "n_envs", "tuner_budget", "constant_budget", "eval_draws", "curve_draws", "eval_every")
 
 
 def check_unit_settings(units: Path, args) -> None:
@@ -177,17 +179,30 @@ def warm_up_compiled_code(env_kwargs_list, n_envs: int = 2) -> float:
     reset; counted inside a training unit, that would be JIT time reported as training time.
     Returns the seconds spent.
     """
+    started = time.perf_counter()
+    for env_kwargs in env_kwargs_list:
+        _one_vector_step(n_envs, env_kwargs)
+    return time.perf_counter() - started
+
+
+def _one_vector_step(n_envs: int, env_kwargs: dict, gains=None) -> float:
+    """Reset a native vector env of `n_envs` and time one step at `gains` (None: the box centre) [s]."""
     import gymnasium as gym
 
     from fj_gym.envs import ENV_ID
 
-    started = time.perf_counter()
-    for env_kwargs in env_kwargs_list:
-        envs = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    envs = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    try:
         envs.reset(seed=0)
-        envs.step(np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype))
+        if gains is None:
+            action = np.zeros(envs.action_space.shape, dtype=envs.action_space.dtype)
+        else:
+            action = np.tile(np.asarray(gains, dtype=envs.action_space.dtype), (n_envs, 1))
+        started = time.perf_counter()
+        envs.step(action)
+        return time.perf_counter() - started
+    finally:
         envs.close()
-    return time.perf_counter() - started
 
 
 def machine_record(n_envs: int) -> dict:
@@ -199,10 +214,8 @@ def machine_record(n_envs: int) -> dict:
     """
     import os
 
-    import gymnasium as gym
     import numba
 
-    from fj_gym.envs import ENV_ID
     from fj_gym.task.reference_points import PAPER_GAINS
 
     cpu = {}
@@ -216,13 +229,7 @@ def machine_record(n_envs: int) -> dict:
                 cpu["avx512"] = "avx512f" in value.split()
     except OSError:
         pass
-    envs = gym.make_vec(ENV_ID, num_envs=n_envs, vectorization_mode="vector_entry_point", scenario="paper")
-    envs.reset(seed=0)
-    action = np.tile(np.asarray(PAPER_GAINS, dtype=envs.action_space.dtype), (n_envs, 1))
-    started = time.perf_counter()
-    envs.step(action)
-    step_s = time.perf_counter() - started
-    envs.close()
+    step_s = _one_vector_step(n_envs, {"scenario": "paper"}, PAPER_GAINS)
     return {"cpu": cpu, "cores": os.cpu_count(), "numba_threads": numba.get_num_threads(), "n_envs": n_envs,
             "paper_vector_step_s": step_s}
 
@@ -240,12 +247,15 @@ def run_study(args) -> dict:
     record: dict = {"args": vars(args), "amortized": [], "scheduler": [], "constants": {}, "per_scenario": []}
 
     # 1. amortized policies
+    amortized_env = {"scenario": args.scenario, "randomize": dict(RANDOMIZE), "scenario_set": "train",
+                     "set_size": args.amortized_draws}
+
     def amortized(seed):
         out = work / f"amortized-{args.algo}-{seed}"
         shutil.rmtree(out, ignore_errors=True)  # a run the last, interrupted study left unfinished
         config = TrainConfig(algo=args.algo, mode="tuning", out=str(out), seed=seed,
                              timesteps=args.amortized_timesteps, n_envs=args.n_envs,
-                             env_kwargs={"scenario": args.scenario, "randomize": dict(RANDOMIZE)},
+                             env_kwargs=amortized_env,
                              eval_scenarios=held_out, eval_draws=args.curve_draws, eval_every=args.eval_every,
                              progress=not args.no_progress)
         machine = machine_record(args.n_envs)
@@ -294,18 +304,16 @@ def run_study(args) -> dict:
                                                     lambda: constant(held_out, seed)) for seed in seeds]
     # The training units next, the scoring and tuning units after them: training wall time is a
     # result (keep the machine quiet), the others' is not (the session's tests may run beside them).
-    training_units = [f"{kind}-{args.algo}-{seed}" for kind in ("amortized", "scheduler") for seed in seeds]
-    if not args.skip_training and not all((units / f"{name}.json").exists() for name in training_units):
-        warm_s = warm_up_compiled_code([{"scenario": args.scenario, "randomize": dict(RANDOMIZE)},
+    training_units = [f"{kind}-{args.algo}-{seed}" for kind in args.train for seed in seeds]
+    if not all((units / f"{name}.json").exists() for name in training_units):
+        warm_s = warm_up_compiled_code([amortized_env,
                                         dict(schedule_env, scenario_set="train", mode="scheduling")])
         print(f"rl_study: compiled code warm in {warm_s:.0f} s (not counted in any training unit)", flush=True)
-    if not args.skip_training:
+    trainers = {"amortized": amortized, "scheduler": scheduler}
+    for kind in args.train:
         for seed in seeds:
-            record["amortized"].append(cached_unit(units, f"amortized-{args.algo}-{seed}",
-                                                   lambda: amortized(seed)))
-        for seed in seeds:
-            record["scheduler"].append(cached_unit(units, f"scheduler-{args.algo}-{seed}",
-                                                   lambda: scheduler(seed)))
+            record[kind].append(cached_unit(units, f"{kind}-{args.algo}-{seed}",
+                                            lambda: trainers[kind](seed)))
     for index, scenario in enumerate(held_out):
         for tuner in args.per_scenario_tuners:
             for seed in seeds:
@@ -328,7 +336,7 @@ def run_study(args) -> dict:
         "scheduler": [evaluate_predictor(ConstantGains(tuple(c["tuned"]["gains"])), [{"scenario": args.scenario}],
                                          draws=curve_draws)[0]["val_cost"] for c in record["constants"]["scheduler"]],
     })
-    if args.skip_training:
+    if set(args.train) != set(TRAINING_KINDS):
         return None
     (work / "study.json").write_text(json.dumps(record, indent=1, default=str) + "\n")
     return record
@@ -530,6 +538,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario", default="paper")
     parser.add_argument("--amortized-timesteps", type=int, default=3_584,
                         help="28 PPO rollouts of 8 x 16 steps: about 26 min on 2 cores, under the 30 min limit")
+    parser.add_argument("--amortized-draws", type=int, default=256,
+                        help="training scenarios of the amortized policy (a fixed sample of the ranges)")
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--segment-s", type=float, default=0.1)
     parser.add_argument("--n-envs", type=int, default=8)
@@ -550,9 +560,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fj-bench folder whose tables give the budgeted RL tuner's rows "
                              "(default: results/bench/paper)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--train", default=",".join(TRAINING_KINDS),
+                        help="comma-separated training units to run (amortized, scheduler; default both); "
+                             "with fewer, the study stops before the report")
     parser.add_argument("--skip-training", action="store_true",
                         help="run only the tuning and scoring units (their wall time is no result, so they "
-                             "may share the machine) and stop before the report")
+                             "may share the machine) and stop before the report; same as --train ''")
     parser.add_argument("--toy", action="store_true", help="tiny sizes on `short`: checks the pipeline only")
     return parser
 
@@ -562,8 +575,12 @@ def main(argv=None) -> int:
     if args.toy:
         args.seeds, args.scenario, args.amortized_timesteps, args.scheduler_timesteps = 2, "short", 64, 64
         args.n_envs, args.tuner_budget, args.eval_draws, args.curve_draws, args.eval_every = 4, 4, 2, 2, 32
-        args.constant_budget = 4
+        args.constant_budget, args.amortized_draws = 4, 8
     args.per_scenario_tuners = [name for name in args.per_scenario_tuners.split(",") if name]
+    args.train = [] if args.skip_training else [kind for kind in args.train.split(",") if kind]
+    unknown = sorted(set(args.train) - set(TRAINING_KINDS))
+    if unknown:
+        build_parser().error(f"--train: unknown training unit {unknown[0]!r}; choose from {', '.join(TRAINING_KINDS)}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     args.units = args.units or str(out / "rl_units")
@@ -572,7 +589,7 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     record = run_study(args)
     if record is None:
-        print("rl_study: tuning and scoring units done; rerun without --skip-training for the training units "
+        print("rl_study: the chosen units are done; rerun without --train or --skip-training for the rest "
               "and the report")
         return 0
     png = out / "rl_learning_curves.png"

@@ -102,6 +102,31 @@ def test_same_seed_same_first_actions(tmp_path):
     assert first["first_gains"] != other["first_gains"]
 
 
+@pytest.mark.parametrize("override, expected", [
+    ({}, {"randomize": {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}, "scenario_set": "train",
+          "set_size": 256}),
+    ({"scenario_set": "train"}, {"scenario_set": "train"}),  # the plain set: no YAML ranges or size
+    ({"randomize": {"payload_kg": (1.0, 2.0)}}, {"randomize": {"payload_kg": (1.0, 2.0)}}),  # at every reset
+    ({"scenario_set": None, "randomize": None}, {}),  # the scenario itself
+])
+def test_the_training_distribution_is_replaced_as_a_whole(override, expected):
+    from baselines.rl.train import DISTRIBUTION_KEYS, TrainConfig, load_hyperparams, resolved_env_kwargs
+
+    kwargs = resolved_env_kwargs(TrainConfig(algo="ppo", mode="tuning", out="x", env_kwargs=override),
+                                 load_hyperparams("ppo", "tuning"))
+    assert {key: kwargs[key] for key in DISTRIBUTION_KEYS if key in kwargs} == expected
+    assert kwargs["scenario"] == "paper"
+
+
+def test_the_cli_sets_a_randomized_training_set():
+    from baselines.rl.train import build_parser, config_from_args
+
+    args = build_parser().parse_args(["--out", "x", "--randomize", "payload_kg=0:5", "--scenario-set", "train",
+                                      "--set-size", "32"])
+    assert config_from_args(args).env_kwargs == {"randomize": {"payload_kg": (0.0, 5.0)}, "scenario_set": "train",
+                                                 "set_size": 32}
+
+
 def test_the_rl_zoo3_line_runs(tmp_path, monkeypatch):
     pytest.importorskip("rl_zoo3")
     from rl_zoo3.train import train as zoo_train
@@ -190,6 +215,8 @@ def test_constant_gains_score_as_the_tuning_problem_validates():
     (["--algo", "ppo"], "--out"),
     (["--out", "x", "--eval-scenario", "scenario=short,clearance_mm=9"], "clearance_mm"),
     (["--out", "x", "--hyperparams", "no-such-file.yml"], "cannot read"),
+    (["--out", "x", "--set-size", "16"], "--set-size"),
+    (["--out", "x", "--scenario-set", "train", "--set-size", "0"], "--set-size"),
     (["--out", "/proc/fj-train-out"], "--out /proc/fj-train-out: cannot create it"),
 ])
 def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):

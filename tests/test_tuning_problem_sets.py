@@ -142,7 +142,9 @@ def test_bad_set_arguments_name_themselves():
     with pytest.raises(ValueError, match="direction_cone_deg"):
         ScenarioDistribution(direction_cone_deg=-1.0)
     with pytest.raises(ValueError, match="randomize"):
-        gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", randomize={"payload_kg": (0, 1)})
+        gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", randomize={"payload_kg": (2, 1)})
+    with pytest.raises(ValueError, match="ranges"):
+        scenario_set(base, "train", 2, ranges=[("payload_kg", (0, 1))])
     env = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=2)
     with pytest.raises(ValueError, match="draw"):
         env.reset(options={"draw": 2})
@@ -159,6 +161,33 @@ def test_env_exposes_the_same_draws():
         assert env.unwrapped.scenario == draws[k]
     env.reset(seed=5)
     assert env.unwrapped.scenario in draws
+
+
+def test_a_set_with_ranges_is_a_fixed_sample_of_them():
+    base = make_scenario("short")
+    ranges = {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}
+    draws = scenario_set(base, "train", 64, ranges=ranges)
+    clearances = np.array([d.clearance_mm for d in draws])
+    payloads = np.array([d.payload_kg for d in draws])
+    assert np.all((clearances >= 0) & (clearances <= 0.5)) and np.all((payloads >= 0) & (payloads <= 5))
+    # the sample spans the ranges (uniform: 64 draws leave no half of a range empty)
+    assert clearances.min() < 0.05 and clearances.max() > 0.45 and payloads.min() < 0.5 and payloads.max() > 4.5
+    assert len({d.payload_kg for d in draws}) == 64 and len({d.seed for d in draws}) == 64
+    # the distribution's jitter of the fields the ranges leave alone is kept
+    times = np.array([d.impact_time_s for d in draws])
+    assert times.std() > 0 and np.all(np.abs(times - base.impact_time_s) <= 0.08 * base.duration_s)
+    assert scenario_set(base, "train", 64, ranges=ranges) == draws  # fixed
+    assert scenario_set(base, "train", 8, ranges=ranges) == draws[:8]  # a prefix
+    assert scenario_set(base, "validation", 8, ranges=ranges)[0] not in draws
+    env = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=64, randomize=ranges)
+    for k in (0, 5):
+        env.reset(seed=1, options={"draw": k})
+        assert env.unwrapped.scenario == draws[k]
+    env.reset(seed=1)
+    assert env.unwrapped.scenario in draws
+    other = {"payload_kg": (1.0, 2.0)}
+    env.reset(seed=1, options={"draw": 3, "randomize": other})  # reset options make their own fixed set
+    assert env.unwrapped.scenario == scenario_set(base, "train", 64, ranges=other)[3]
 
 
 # ------------------------------------------------------------------ TuningProblem

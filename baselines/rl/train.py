@@ -3,9 +3,10 @@
 Modes (the env's `mode`):
 
 * **tuning** (a contextual bandit: one step = one whole closed-loop episode, reward −J). Over
-  `randomize` ranges (the default of the YAML: clearance 0–0.5 mm, payload 0–5 kg) this trains
-  the **amortized tuner**: a policy that reads the scenario's descriptor and no-PID response
-  and proposes gains in one evaluation. Over one scenario it is RL as a plain tuner.
+  `randomize` ranges (the default of the YAML: clearance 0–0.5 mm, payload 0–5 kg, as a fixed
+  sample of 256 draws of the training scenario set) this trains the **amortized tuner**: a
+  policy that reads the scenario's descriptor and no-PID response and proposes gains in one
+  evaluation. Over one scenario it is RL as a plain tuner.
 * **scheduling** (the gain-scheduling MDP): the gains change every `segment_s`; each step
   pays its segment's share of J's ripple term, the last the rest: the return is −J. Trained on the draws of the training scenario set.
 
@@ -142,7 +143,8 @@ def wrap_vec_env(venv, hyperparams: dict):
 # ----------------------------------------------------------------- config
 @dataclass
 class TrainConfig:
-    """One training run. env_kwargs override the YAML entry's env_kwargs key by key.
+    """One training run. env_kwargs override the YAML entry's env_kwargs key by key (the training
+    distribution, `DISTRIBUTION_KEYS`, as a whole: see `resolved_env_kwargs`).
 
     timesteps / n_envs None: the YAML's n_timesteps / n_envs. eval_every 0: no learning curve.
     eval_scenarios: env-keyword dicts of the held-out scenarios (each scored on its validation
@@ -167,14 +169,22 @@ class TrainConfig:
     device: str = "cpu"
 
 
+#: the env keywords that make the training distribution (replaced together, see resolved_env_kwargs)
+DISTRIBUTION_KEYS = ("randomize", "scenario_set", "set_size")
+
+
 def resolved_env_kwargs(config: TrainConfig, hyperparams: dict) -> dict:
-    """The training env's keywords: YAML env_kwargs, then the config's (randomize and scenario_set exclude each other)."""
+    """The training env's keywords: YAML env_kwargs, then the config's.
+
+    The training distribution is `randomize`, `scenario_set` and `set_size` together: a config
+    naming any of them replaces all three of the YAML's (a plain `scenario_set="train"` is the
+    set's 8 draws, not the YAML's randomized sample).
+    """
     kwargs = dict(hyperparams.get("env_kwargs") or {})
     override = dict(config.env_kwargs)
-    if "randomize" in override or override.get("scenario_set", "unset") is None:
-        kwargs.pop("scenario_set", None)
-    if "scenario_set" in override:
-        kwargs.pop("randomize", None)
+    if any(key in override for key in DISTRIBUTION_KEYS):
+        for key in DISTRIBUTION_KEYS:
+            kwargs.pop(key, None)
     kwargs.update(override)
     kwargs = {key: value for key, value in kwargs.items() if value is not None}
     kwargs["mode"] = config.mode
@@ -186,7 +196,7 @@ def resolved_env_kwargs(config: TrainConfig, hyperparams: dict) -> dict:
 
 def default_eval_scenarios(env_kwargs: dict) -> list[dict]:
     """The training base scenario, as one held-out scenario (its validation draws)."""
-    base = {key: value for key, value in env_kwargs.items() if key not in ("randomize", "scenario_set", "set_size")}
+    base = {key: value for key, value in env_kwargs.items() if key not in DISTRIBUTION_KEYS}
     return [base]
 
 
@@ -411,9 +421,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--payload-kg", type=float, help="payload [kg]")
     parser.add_argument("--segment-s", type=float, help="scheduling segment [s]")
     parser.add_argument("--randomize", type=_range, action="append", metavar="KEY=LO:HI",
-                        help="draw KEY uniformly at each reset (amortized training); repeatable")
+                        help="draw KEY uniformly from [LO, HI] (amortized training): at each reset, or with "
+                             "--scenario-set train once per draw of the set; repeatable")
     parser.add_argument("--scenario-set", choices=("train", "none"),
                         help="train on the training scenario set's draws, or 'none' (the scenario itself)")
+    parser.add_argument("--set-size", type=int, help="draws of the training scenario set (default 8)")
     parser.add_argument("--eval-scenario", type=_eval_scenario, action="append", metavar="KEY=VALUE,...",
                         help="a held-out scenario (env keywords), scored on its validation draws; repeatable")
     parser.add_argument("--eval-draws", type=int, default=16, help="validation draws per held-out scenario (0: no final evaluation)")
@@ -428,14 +440,16 @@ def config_from_args(args) -> TrainConfig:
                         ("segment_s", "segment_s")):
         if getattr(args, option) is not None:
             env_kwargs[key] = getattr(args, option)
-    if args.randomize and args.scenario_set == "train":
-        raise UsageError("--randomize and --scenario-set train exclude each other")
+    if args.set_size is not None and (args.set_size < 1 or args.scenario_set != "train"):
+        raise UsageError(f"--set-size: expected a positive size with --scenario-set train, got {args.set_size}")
     if args.randomize:
         env_kwargs["randomize"] = dict(args.randomize)
     if args.scenario_set is not None:
         env_kwargs["scenario_set"] = None if args.scenario_set == "none" else args.scenario_set
         if args.scenario_set == "none":
             env_kwargs["randomize"] = None
+    if args.set_size is not None:
+        env_kwargs["set_size"] = args.set_size
     if args.eval_draws < 0 or args.eval_every < 0 or (args.eval_every and not args.eval_draws):
         raise UsageError("--eval-draws and --eval-every must be non-negative (and --eval-draws positive with --eval-every)")
     return TrainConfig(algo=args.algo, mode=args.mode, out=args.out, seed=args.seed, timesteps=args.timesteps,

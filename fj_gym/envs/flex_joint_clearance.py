@@ -123,7 +123,7 @@ class FlexJointClearanceEnv(gym.Env):
     | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
     | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
-    | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.task.scenario_sets`) |
+    | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.task.scenario_sets`); with `randomize`, every draw of the set also takes those fields from their ranges (a fixed sample of the ranges, its baselines cached) |
     | `set_size` | `None` | number of draws of the set (default 8 for train, 128 for validation) |
 
     Reset options: `clearance_mm` (one number or 6, [0, 5] mm), `payload_kg`
@@ -201,8 +201,6 @@ class FlexJointClearanceEnv(gym.Env):
                                         "randomize": randomize}, self._base)
         # Cross-field checks of the defaults and whole randomize ranges now, not at some reset.
         check_derived(self._base, self._defaults)
-        if scenario_set is not None and randomize is not None:
-            raise ValueError("randomize: a scenario_set fixes its own draws; pass one or the other")
         self.gain_dim = 18 if self.per_joint else 3
         self.gain_low = np.tile(GAIN_LOW, 6 if self.per_joint else 1)
         self.gain_high = np.tile(GAIN_HIGH, 6 if self.per_joint else 1)
@@ -314,12 +312,12 @@ class FlexJointClearanceEnv(gym.Env):
                 raise ValueError("draw: selects a draw of a scenario set; construct the env with scenario_set=...")
             self.scenario = apply_options(self._base, merged, self.np_random)
             return self.scenario
-        if merged.get("randomize"):
-            raise ValueError("randomize: a scenario_set fixes its own draws; pass one or the other")
+        ranges = merged.pop("randomize", None) or None
         base = apply_options(self._base, merged, None)
-        draws = self._set_draws.get(base)
+        key = (base, _ranges_key(ranges))
+        draws = self._set_draws.get(key)
         if draws is None:
-            draws = self._set_draws[base] = scenario_set(base, self.scenario_set, self.set_size)
+            draws = self._set_draws[key] = scenario_set(base, self.scenario_set, self.set_size, ranges=ranges)
         if draw is None:
             draw = int(self.np_random.integers(len(draws)))
         elif isinstance(draw, bool) or not isinstance(draw, (int, np.integer)) or not 0 <= draw < len(draws):
@@ -490,3 +488,11 @@ def metrics_info(metrics: EpisodeMetrics) -> dict:
         else:
             info[key] = value
     return info
+
+
+def _ranges_key(ranges) -> tuple | None:
+    """A hashable form of checked randomize ranges (their bounds as tuples of floats)."""
+    if not ranges:
+        return None
+    return tuple((field, tuple(np.atleast_1d(lo).tolist()), tuple(np.atleast_1d(hi).tolist()))
+                 for field, (lo, hi) in sorted(ranges.items()))

@@ -16,6 +16,10 @@ The distribution (`ScenarioDistribution`), around a base scenario:
 | clearance, per joint | c_j·U(0.8, 1.2) (an ideal joint stays ideal) |
 | episode seed | a fresh integer (sensor noise and other per-episode draws) |
 
+With `ranges` (the env's `randomize` beside `scenario_set`), each draw also takes the named
+fields uniformly from their ranges: a fixed, finite sample of a wider distribution (the
+amortized RL policy's training scenarios, `scripts/rl_study.py`).
+
 Draw k of set S is made by ``numpy.random.default_rng([SET_SEEDS[S], k])``, so
 it does not depend on the set's size (a larger set extends a smaller one) nor
 on anything a tuner does. The sets are disjoint: their seeds differ (the
@@ -30,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenario import N_JOINTS, Scenario
+from .scenario import N_JOINTS, Scenario, randomized
 
 #: Root seed of each named set.
 SET_SEEDS = {"train": 20261216, "validation": 20261217}
@@ -101,16 +105,28 @@ def check_set_name(name) -> str:
 
 
 def scenario_set(base: Scenario, name: str, size: int | None = None,
-                 distribution: ScenarioDistribution = DEFAULT_DISTRIBUTION) -> tuple[Scenario, ...]:
-    """The draws of the named set around `base`: a tuple of `size` Scenarios (default size per set)."""
+                 distribution: ScenarioDistribution = DEFAULT_DISTRIBUTION,
+                 ranges: dict | None = None) -> tuple[Scenario, ...]:
+    """The draws of the named set around `base`: a tuple of `size` Scenarios (default size per set).
+
+    ranges: optional {field: (lo, hi)} of `randomized` (fields of RANDOMIZABLE): each draw then
+    takes those fields uniformly from their ranges, after the distribution's jitter and from the
+    same generator, so the named fields span the ranges while the set stays a fixed, finite list
+    (the draws' no-PID baselines are computed once and cached, where a fresh draw at every reset
+    would cost one more batch of simulations each time).
+    """
     size = set_size(name, size)
     if not isinstance(distribution, ScenarioDistribution):
         raise ValueError(f"distribution: expected a ScenarioDistribution, got {type(distribution).__name__}")
+    if ranges is not None and not isinstance(ranges, dict):
+        raise ValueError(f"ranges: expected None or a dict {{field: (lo, hi)}}, got {type(ranges).__name__}")
     draws = []
     for k in range(size):
         rng = np.random.default_rng([SET_SEEDS[name], k])
+        label = f"{base.name}/{name}#{k}"
         try:
-            draws.append(distribution.draw(base, rng, f"{base.name}/{name}#{k}"))
+            draw = distribution.draw(base, rng, label)
+            draws.append(randomized(draw, rng, ranges).replace(name=label) if ranges else draw)
         except ValueError as error:
             raise ValueError(f"scenario_set {name!r} draw {k} around {base.name!r} is infeasible: {error}") from None
     return tuple(draws)

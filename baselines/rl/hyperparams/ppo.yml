@@ -7,17 +7,21 @@
 # scheduling mode (rl_zoo3 never looks at that key).
 #
 # Tuning mode, amortized: a contextual bandit (one step = one 5 s closed-loop episode) over
-# scenarios whose optimum moves: clearance 0-0.5 mm in every joint and a 0-5 kg payload, drawn
-# at every reset. The observation carries the scenario's descriptor and its no-PID response, so
-# the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts) ~ 26 min
-# on 2 cores, under the 30 min limit (each randomized reset also simulates the scenario's two
-# no-PID baselines: 3 episodes a step; measured 0.45 s a step on 2 cores, curve scoring included).
+# scenarios whose optimum moves: clearance 0-0.5 mm in every joint and a 0-5 kg payload, a fixed
+# sample of 256 draws (the training scenario set with those ranges; the held-out scenarios are
+# never among them). The observation carries the scenario's descriptor and its no-PID response,
+# so the policy can propose gains per scenario in one evaluation. 3,584 steps (28 rollouts);
+# wall times on 2 cores in results/rl.md.
 # Reward -log J (LogCostReward): exploration meets J ~ 10-30, which a floor on -J would flatten.
 FlexJointClearance-v0:
   env_kwargs:
     scenario: paper
     normalize_actions: true
     randomize: {clearance_mm: [0.0, 0.5], payload_kg: [0.0, 5.0]}
+    # a fixed sample of 256 draws of those ranges: each draw's two no-PID baselines are
+    # simulated once, not at every reset
+    scenario_set: train
+    set_size: 256
   # reward -log J: bounded (diverged -6.9) and not flat over the J ~ 10-30 that exploration meets
   vec_env_wrapper:
     - baselines.rl.vec_env.LogCostReward

@@ -6,6 +6,10 @@ FlexJointClearance-v0:
     scenario: paper
     normalize_actions: true
     randomize: {clearance_mm: [0.0, 0.5], payload_kg: [0.0, 5.0]}
+    # a fixed sample of 256 draws of those ranges: each draw's two no-PID baselines are
+    # simulated once, not at every reset
+    scenario_set: train
+    set_size: 256
   # reward -log J: bounded (diverged -6.9) and not flat over the J ~ 10-30 that exploration meets
   vec_env_wrapper:
     - baselines.rl.vec_env.LogCostReward

@@ -441,6 +441,31 @@ def bench_lines(bench: Path) -> list[str]:
     return lines
 
 
+def why_line(record: dict, key: str, constant_budget: int) -> str:
+    """What the figures say about the outcome of `key` ("amortized" or "scheduler"): where the best
+    constant came from, the policy's gains and its learning curve against the constant."""
+    sources = [c["tuned"].get("source", "tuner") for c in record["constants"][key]]
+    no_pid = sum(source == "no-pid" for source in sources)
+    parts = [f"The best constant is the no-PID gains (0, 0, 0) for {no_pid} of {len(sources)} seeds"
+             + (f" ({constant_budget} CMA-ES evaluations found no constant that trains better than untuned "
+                "there)" if no_pid else "")]
+    gains = [row["best_gains"] for run in record[key] for row in run["rows"] if row.get("best_gains") is not None]
+    if gains and key == "amortized":
+        median = np.median(np.asarray(gains, dtype=float), axis=0)
+        parts.append("the policy's gains, median over seeds and scenarios, are (Kp, Ki, Kd) = ("
+                     + ", ".join(f"{value:.1f}" for value in median) + ")")
+    curves = [run["summary"].get("learning_curve") or [] for run in record[key]]
+    if curves and all(curves):
+        length = min(len(curve) for curve in curves)
+        first = float(np.median([curve[0]["val_cost"] for curve in curves]))
+        last = float(np.median([curve[length - 1]["val_cost"] for curve in curves]))
+        reference = float(np.median(record["curve_reference"][key]))
+        parts.append(f"the policy's median learning curve goes from {first:.3g} at {curves[0][0]['timesteps']:,} steps to "
+                     f"{last:.3g} at {curves[0][length - 1]['timesteps']:,} (the best constant on the same draws: "
+                     f"{reference:.3g})")
+    return "**Why**: " + "; ".join(parts) + "."
+
+
 def write_report(record: dict, out: Path, png_name: str) -> Path:
     args = record["args"]
     held_out = held_out_scenarios(args["scenario"])
@@ -450,8 +475,9 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
              "Every figure: median [IQR] over the seeds of the mean J over the held-out draws "
              "(J = 1 is untuned, lower is better).", ""]
     lines += ["## Amortized tuner on held-out scenarios", "",
-              f"Policy trained over clearance {RANDOMIZE['clearance_mm']} mm and payload {RANDOMIZE['payload_kg']} kg "
-              f"for {record['amortized'][0]['summary']['timesteps']} steps; the best single constant gets "
+              f"Policy trained over clearance {RANDOMIZE['clearance_mm']} mm (per joint) and payload "
+              f"{RANDOMIZE['payload_kg']} kg, a fixed sample of {args.get('amortized_draws', '?')} training "
+              f"scenarios, for {record['amortized'][0]['summary']['timesteps']} steps; the best single constant gets "
               f"{args['constant_budget']} evaluations of the mean training J over the four scenarios, the "
               f"per-scenario tuners {args['tuner_budget']} evaluations each (one evaluation = the scenario's "
               "training draws). The best single constant is whichever trains best of CMA-ES's incumbent, the "
@@ -481,7 +507,8 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     wins = sum(verdict.startswith("yes") for verdict in verdicts)
     lines += ["", f"**Outcome**: the amortized policy beats the best single constant gains beyond twice the "
               f"combined validation SE on {wins} of {len(held_out)} held-out scenarios."]
-    lines += ["", wall_time_line(record["amortized"], "amortized policy"), ""]
+    lines += ["", why_line(record, "amortized", args["constant_budget"]), "",
+              wall_time_line(record["amortized"], "amortized policy"), ""]
     lines += ["## Gain scheduler", "",
               f"Gains change every {args['segment_s']} s; trained {record['scheduler'][0]['summary']['timesteps']} steps on the "
               f"training draws of `{args['scenario']}`.", "",
@@ -496,6 +523,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               + f") | {fmt(constant)} | |", "",
               f"**Outcome**: time-varying gain scheduling {'beats' if verdict.startswith('yes') else 'does not beat'} "
               "the best fixed PID on this arm beyond twice the combined validation SE.", "",
+              why_line(record, "scheduler", args["constant_budget"]), "",
               wall_time_line(record["scheduler"], "scheduler"), ""]
     lines += ["## Budgeted RL tuner", ""] + bench_lines(Path(args.get("bench") or DEFAULT_BENCH))
     lines += ["", f"![learning curves]({png_name})", ""]

@@ -61,6 +61,8 @@ def test_the_report_states_the_verdict_against_twice_the_se(rl_study, tmp_path, 
     assert text.count(verdict) == 5  # four held-out scenarios and the scheduler
     assert "per seed it was: no-pid, no-pid, no-pid, no-pid, no-pid" in text
     assert "median 10.0 min" in text  # training wall without the learning-curve scoring
+    assert text.count("**Why**: The best constant is the no-PID gains (0, 0, 0) for 5 of 5 seeds") == 2
+    assert f"curve goes from {policy_cost:.3g} at 1,000 steps to {policy_cost:.3g} at 2,000" in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
 

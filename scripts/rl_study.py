@@ -25,7 +25,7 @@ so rerunning the command resumes, also on a fresh checkout. The budgeted RL tune
 from the fj-bench tables in `--bench` (default `results/bench/paper`, written by
 `fj-bench run paper --out results/bench/paper`).
 
-Full run (4.5–7 h on 2 cores, by machine; see docs/rl.md); rerunning it resumes::
+Full run (about 5 h on 2 cores, by machine; see docs/rl.md); rerunning it resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
 

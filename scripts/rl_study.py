@@ -445,10 +445,15 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
     """What the figures say about the outcome of `key` ("amortized" or "scheduler"): where the best
     constant came from, the policy's gains and its learning curve against the constant."""
     sources = [c["tuned"].get("source", "tuner") for c in record["constants"][key]]
-    no_pid = sum(source == "no-pid" for source in sources)
-    parts = [f"The best constant is the no-PID gains (0, 0, 0) for {no_pid} of {len(sources)} seeds"
-             + (f" ({constant_budget} CMA-ES evaluations found no constant that trains better than untuned "
-                "there)" if no_pid else "")]
+    no_pid, seeds = sum(source == "no-pid" for source in sources), len(sources)
+    found_none = f"{constant_budget} CMA-ES evaluations found no constant that trains better than untuned"
+    if no_pid == seeds:
+        parts = [f"The best constant is the no-PID gains (0, 0, 0) for all {seeds} seeds: {found_none}"]
+    elif no_pid:
+        parts = [f"The best constant is the no-PID gains (0, 0, 0) for {no_pid} of {seeds} seeds (on "
+                 f"{'it' if no_pid == 1 else 'those'}, {found_none}) and a tuned one for the others"]
+    else:
+        parts = [f"The best constant is a tuned one, not the no-PID gains, for all {seeds} seeds"]
     gains = [row["best_gains"] for run in record[key] for row in run["rows"] if row.get("best_gains") is not None]
     if gains and key == "amortized":
         median = np.median(np.asarray(gains, dtype=float), axis=0)
@@ -460,10 +465,40 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
         first = float(np.median([curve[0]["val_cost"] for curve in curves]))
         last = float(np.median([curve[length - 1]["val_cost"] for curve in curves]))
         reference = float(np.median(record["curve_reference"][key]))
+        medians = [float(np.median([curve[i]["val_cost"] for curve in curves])) for i in range(length)]
+        lowest = int(np.argmin(medians))
         parts.append(f"the policy's median learning curve goes from {first:.3g} at {curves[0][0]['timesteps']:,} steps to "
-                     f"{last:.3g} at {curves[0][length - 1]['timesteps']:,} (the best constant on the same draws: "
-                     f"{reference:.3g})")
-    return "**Why**: " + "; ".join(parts) + "."
+                     f"{last:.3g} at {curves[0][length - 1]['timesteps']:,}, lowest {medians[lowest]:.3g} at "
+                     f"{curves[0][lowest]['timesteps']:,} (the best constant on the same draws: {reference:.3g})")
+    text = "**Why**: " + "; ".join(parts) + "."
+    if no_pid == seeds and key == "amortized" and curves and all(curves) and last > reference:
+        # a reading of the figures above, not a measured cause: the report says so
+        text += (" The policy settles away from the no-PID gains, which lie at the centre of the box where a fresh "
+                 "policy starts. A likely cause, not tested here: PPO maximises the reward under its own "
+                 "exploration noise, and most of the box around the centre is worse than untuned or diverges "
+                 "([docs/findings.md](../docs/findings.md)), so a gain vector with better noisy neighbours wins.")
+    return text
+
+
+def per_scenario_line(record: dict, held_out: list[dict], tuners, tuner_budget: int) -> str:
+    """The amortized policy against each per-scenario tuner: on how many held-out scenarios it is
+    better, tied or worse beyond twice the combined validation SE (paired by seed)."""
+    parts = []
+    for tuner in tuners:
+        counts = {"better": 0, "tied": 0, "worse": 0}
+        for index, paper_row in enumerate(record["paper"]):
+            runs = {p["seed"]: p["row"] for p in record["per_scenario"]
+                    if p["tuner"] == tuner and p["row"]["scenario"] == paper_row["scenario"]}
+            pairs = [(run["rows"][index], runs[run["seed"]]) for run in record["amortized"] if run["seed"] in runs]
+            if not pairs:
+                continue
+            se = float(np.median([np.hypot(policy["val_se"], tuned["val_se"]) for policy, tuned in pairs]))
+            verdict = beats([policy["val_cost"] for policy, _ in pairs], [tuned["val_cost"] for _, tuned in pairs], se)
+            counts["better" if verdict.startswith("yes") else "worse" if verdict.startswith("no, worse") else "tied"] += 1
+        parts.append(f"{tuner} ({tuner_budget} evaluations per scenario): better on {counts['better']}, "
+                     f"tied on {counts['tied']}, worse on {counts['worse']}")
+    return ("Against tuning from scratch per scenario, the policy (1 evaluation per scenario) is, "
+            f"beyond twice the combined SE, against " + "; against ".join(parts) + ".")
 
 
 def write_report(record: dict, out: Path, png_name: str) -> Path:
@@ -505,8 +540,14 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
                       combined_se(record["amortized"], record["constants"]["amortized"], i))
                 for i in range(len(held_out))]
     wins = sum(verdict.startswith("yes") for verdict in verdicts)
+    if any(c["tuned"].get("source") == "no-pid" and row["val_cost"] < 1.0
+           for c in record["constants"]["amortized"] for row in c["rows"]):
+        lines += ["", "The no-PID gains score under 1 on a scenario where some untuned draws settle within 5% of "
+                  "the post-impact window: the cost floors the settling baseline there "
+                  "([docs/control-and-cost.md](../docs/control-and-cost.md))."]
     lines += ["", f"**Outcome**: the amortized policy beats the best single constant gains beyond twice the "
-              f"combined validation SE on {wins} of {len(held_out)} held-out scenarios."]
+              f"combined validation SE on {wins} of {len(held_out)} held-out scenarios. "
+              + per_scenario_line(record, held_out, args["per_scenario_tuners"], args["tuner_budget"])]
     lines += ["", why_line(record, "amortized", args["constant_budget"]), "",
               wall_time_line(record["amortized"], "amortized policy"), ""]
     lines += ["## Gain scheduler", "",

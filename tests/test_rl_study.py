@@ -52,19 +52,37 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
             "paper": rows(1.2), "curve_reference": {"amortized": [1.0] * 5, "scheduler": [1.0] * 5}}
 
 
-@pytest.mark.parametrize("policy_cost, verdict, wins", [(0.9, "yes (by", 4), (1.005, "no difference", 0),
-                                                        (1.1, "no, worse", 0)])
-def test_the_report_states_the_verdict_against_twice_the_se(rl_study, tmp_path, policy_cost, verdict, wins):
+@pytest.mark.parametrize("policy_cost, verdict, wins, against_tuners", [
+    (0.9, "yes (by", 4, "better on 4, tied on 0, worse on 0"),
+    (1.005, "no difference", 0, "better on 0, tied on 0, worse on 4"),
+    (0.96, "yes (by", 4, "better on 0, tied on 4, worse on 0"),
+    (1.1, "no, worse", 0, "better on 0, tied on 0, worse on 4")])
+def test_the_report_states_the_verdict_against_twice_the_se(rl_study, tmp_path, policy_cost, verdict, wins,
+                                                            against_tuners):
     record = synthetic_record(rl_study, policy_cost)
     text = rl_study.write_report(record, tmp_path, "curves.png").read_text()
     assert f"on {wins} of 4 held-out scenarios" in text
     assert text.count(verdict) == 5  # four held-out scenarios and the scheduler
     assert "per seed it was: no-pid, no-pid, no-pid, no-pid, no-pid" in text
     assert "median 10.0 min" in text  # training wall without the learning-curve scoring
-    assert text.count("**Why**: The best constant is the no-PID gains (0, 0, 0) for 5 of 5 seeds") == 2
-    assert f"curve goes from {policy_cost:.3g} at 1,000 steps to {policy_cost:.3g} at 2,000" in text
+    assert text.count("**Why**: The best constant is the no-PID gains (0, 0, 0) for all 5 seeds: 50 CMA-ES") == 2
+    for tuner in ("afsa-adaptive", "cmaes"):  # the tuners' 0.97 ± 0.01 against the policy, paired by seed
+        assert f"against {tuner} (25 evaluations per scenario): {against_tuners}" in text
+    assert f"curve goes from {policy_cost:.3g} at 1,000 steps to {policy_cost:.3g} at 2,000, lowest" in text
+    assert ("A likely cause, not tested here" in text) == (policy_cost > 1.0)  # only where the policy loses
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_the_why_line_names_the_no_pid_seeds_only(rl_study):
+    record = synthetic_record(rl_study, 1.1)
+    record["constants"]["scheduler"] = [dict(c, tuned={"source": "no-pid" if c["seed"] == 4 else "tuner"})
+                                        for c in record["constants"]["scheduler"]]
+    line = rl_study.why_line(record, "scheduler", 50)
+    assert "for 1 of 5 seeds (on it, 50 CMA-ES evaluations found no constant" in line
+    assert "and a tuned one for the others" in line
+    record["constants"]["scheduler"] = [dict(c, tuned={"source": "tuner"}) for c in record["constants"]["scheduler"]]
+    assert "a tuned one, not the no-PID gains, for all 5 seeds" in rl_study.why_line(record, "scheduler", 50)
 
 
 def test_the_best_constant_is_never_worse_in_training_than_its_fixed_candidates(rl_study, tiny_scenario):

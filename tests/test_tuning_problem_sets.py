@@ -190,6 +190,20 @@ def test_a_set_with_ranges_is_a_fixed_sample_of_them():
     assert env.unwrapped.scenario == scenario_set(base, "train", 64, ranges=other)[3]
 
 
+
+def test_the_env_keeps_a_bounded_number_of_sets_and_rebuilds_the_same_draws():
+    from fj_gym.envs.flex_joint_clearance import SET_DRAWS_CACHE_SIZE
+
+    env = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=2)
+    clearances = np.linspace(0.1, 0.4, SET_DRAWS_CACHE_SIZE + 4)
+    env.reset(seed=0, options={"draw": 1, "clearance_mm": clearances[0]})
+    first = env.unwrapped.scenario
+    for clearance in clearances[1:]:  # every reset option makes its own set
+        env.reset(seed=0, options={"draw": 1, "clearance_mm": clearance})
+    assert len(env.unwrapped._set_draws) == SET_DRAWS_CACHE_SIZE
+    env.reset(seed=0, options={"draw": 1, "clearance_mm": clearances[0]})  # forgotten, built again
+    assert env.unwrapped.scenario == first
+
 # ------------------------------------------------------------------ TuningProblem
 GAINS = np.array([[0.0, 0.0, 15.0], [2.0, 3.0, 10.0], [-1.0, 0.5, 5.0]])
 

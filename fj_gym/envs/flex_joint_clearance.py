@@ -6,6 +6,7 @@ import gymnasium as gym
 from gymnasium import spaces
 
 from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
+from ..task.cache import LRUCache
 from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
 from ..task.metrics import CostWeights, EpisodeMetrics
 from ..task.scenario_sets import check_set_name, scenario_set
@@ -19,6 +20,9 @@ GAIN_LOW = np.array([-20.0, -30.0, -30.0])
 GAIN_HIGH = np.array([20.0, 30.0, 30.0])
 MODES = ("tuning", "scheduling")
 DEFAULT_SEGMENT_S = 0.05
+#: Scenario sets an env keeps built, one per (reset options, randomize ranges): the options of a
+#: reset may vary without end, and a set of 256 randomized draws takes ~0.2 s to build.
+SET_DRAWS_CACHE_SIZE = 16
 
 
 class FlexJointClearanceEnv(gym.Env):
@@ -177,7 +181,7 @@ class FlexJointClearanceEnv(gym.Env):
             check_set_name(scenario_set)
         self.scenario_set = scenario_set
         self.set_size = None if scenario_set is None else set_size_of(scenario_set, set_size)
-        self._set_draws: dict = {}
+        self._set_draws = LRUCache(SET_DRAWS_CACHE_SIZE)
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         for name, flag in (("per_joint", per_joint), ("normalize_actions", normalize_actions)):
@@ -317,7 +321,8 @@ class FlexJointClearanceEnv(gym.Env):
         key = (base, _ranges_key(ranges))
         draws = self._set_draws.get(key)
         if draws is None:
-            draws = self._set_draws[key] = scenario_set(base, self.scenario_set, self.set_size, ranges=ranges)
+            draws = scenario_set(base, self.scenario_set, self.set_size, ranges=ranges)
+            self._set_draws.put(key, draws)
         if draw is None:
             draw = int(self.np_random.integers(len(draws)))
         elif isinstance(draw, bool) or not isinstance(draw, (int, np.integer)) or not 0 <= draw < len(draws):

@@ -8,8 +8,9 @@ Writes `results/rl.md` and `results/rl_learning_curves.png` (with `--out results
    HELD_OUT scenarios it never trained on, proposing gains in **one evaluation** per draw;
    against (a) the best single constant gain vector for all of them (CMA-ES on the mean of their
    training-set costs, `--constant-budget` evaluations, or the no-PID or paper gains where those
-   train better), (b) `afsa-adaptive` and `cmaes` run from
-   scratch per scenario (`--tuner-budget` evaluations each), and the paper's gains.
+   train better), (b) `afsa-adaptive`, `cmaes` and `tpe` (the best median of the baselines in
+   `fj-bench run paper` at the same budget) run from scratch per scenario (`--tuner-budget`
+   evaluations each), and the paper's gains.
 2. **Gain scheduler**: `--seeds` PPO policies in scheduling mode (gains change every
    `--segment-s`), trained on the training draws of `--scenario`, scored on its held-out draws
    against the best constant gains of that scenario (chosen the same way).
@@ -475,12 +476,13 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
         # a reading of the figures above, not a measured cause: the report says so
         text += (" The policy settles away from the no-PID gains, which lie at the centre of the box where a fresh "
                  "policy starts. A likely cause, not tested here: PPO maximises the reward under its own "
-                 "exploration noise, and most of the box around the centre is worse than untuned or diverges "
-                 "([docs/findings.md](../docs/findings.md)), so a gain vector with better noisy neighbours wins.")
+                 "exploration noise, and most of the box is worse than untuned (on `paper`, 97.5% of uniform "
+                 "samples; 36% diverge on some draw: [docs/findings.md](../docs/findings.md)), so a gain vector "
+                 "with better noisy neighbours wins.")
     return text
 
 
-def per_scenario_line(record: dict, held_out: list[dict], tuners, tuner_budget: int) -> str:
+def per_scenario_line(record: dict, tuners, tuner_budget: int) -> str:
     """The amortized policy against each per-scenario tuner: on how many held-out scenarios it is
     better, tied or worse beyond twice the combined validation SE (paired by seed)."""
     parts = []
@@ -494,11 +496,12 @@ def per_scenario_line(record: dict, held_out: list[dict], tuners, tuner_budget: 
                 continue
             se = float(np.median([np.hypot(policy["val_se"], tuned["val_se"]) for policy, tuned in pairs]))
             verdict = beats([policy["val_cost"] for policy, _ in pairs], [tuned["val_cost"] for _, tuned in pairs], se)
-            counts["better" if verdict.startswith("yes") else "worse" if verdict.startswith("no, worse") else "tied"] += 1
+            outcome = "better" if verdict.startswith("yes") else "worse" if verdict.startswith("no, worse") else "tied"
+            counts[outcome] += 1
         parts.append(f"{tuner} ({tuner_budget} evaluations per scenario): better on {counts['better']}, "
                      f"tied on {counts['tied']}, worse on {counts['worse']}")
     return ("Against tuning from scratch per scenario, the policy (1 evaluation per scenario) is, "
-            f"beyond twice the combined SE, against " + "; against ".join(parts) + ".")
+            "beyond twice the combined SE, against " + "; against ".join(parts) + ".")
 
 
 def write_report(record: dict, out: Path, png_name: str) -> Path:
@@ -547,7 +550,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
                   "([docs/control-and-cost.md](../docs/control-and-cost.md))."]
     lines += ["", f"**Outcome**: the amortized policy beats the best single constant gains beyond twice the "
               f"combined validation SE on {wins} of {len(held_out)} held-out scenarios. "
-              + per_scenario_line(record, held_out, args["per_scenario_tuners"], args["tuner_budget"])]
+              + per_scenario_line(record, args["per_scenario_tuners"], args["tuner_budget"])]
     lines += ["", why_line(record, "amortized", args["constant_budget"]), "",
               wall_time_line(record["amortized"], "amortized policy"), ""]
     lines += ["## Gain scheduler", "",
@@ -567,7 +570,12 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               why_line(record, "scheduler", args["constant_budget"]), "",
               wall_time_line(record["scheduler"], "scheduler"), ""]
     lines += ["## Budgeted RL tuner", ""] + bench_lines(Path(args.get("bench") or DEFAULT_BENCH))
-    lines += ["", f"![learning curves]({png_name})", ""]
+    lines += ["", "## Learning curves", "",
+              "Mean validated J (the amortized policy trains on the reward −log J, the scheduler on −J) of the "
+              f"deterministic policy on the first "
+              f"{args['curve_draws']} held-out draws, every {args['eval_every']:,} steps: the line is the median and "
+              f"the band the IQR over the {args['seeds']} seeds; dashed, the best constant gains on the same draws.",
+              "", f"![learning curves]({png_name})", ""]
     path = out / "rl.md"
     path.write_text("\n".join(lines))
     return path
@@ -616,7 +624,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="evaluations of each per-scenario tuner run (the fj-bench `paper` plan's budget)")
     parser.add_argument("--constant-budget", type=int, default=50,
                         help="evaluations of CMA-ES for the best constant gains (once per seed)")
-    parser.add_argument("--per-scenario-tuners", default="afsa-adaptive,cmaes")
+    parser.add_argument("--per-scenario-tuners", default="afsa-adaptive,cmaes,tpe",
+                        help="tuners run from scratch per held-out scenario (tpe: the best baseline median "
+                             "in fj-bench's paper plan at its budget of 25)")
     parser.add_argument("--eval-draws", type=int, default=64)
     parser.add_argument("--curve-draws", type=int, default=8)
     parser.add_argument("--eval-every", type=int, default=1000)

@@ -70,6 +70,7 @@ def test_the_report_states_the_verdict_against_twice_the_se(rl_study, tmp_path, 
         assert f"against {tuner} (25 evaluations per scenario): {against_tuners}" in text
     assert f"curve goes from {policy_cost:.3g} at 1,000 steps to {policy_cost:.3g} at 2,000, lowest" in text
     assert ("A likely cause, not tested here" in text) == (policy_cost > 1.0)  # only where the policy loses
+    assert "band the IQR over the 5 seeds" in text and "![learning curves](curves.png)" in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
 

@@ -83,13 +83,15 @@ def main(argv=None) -> int:
 
     finished = [r for r in reruns if not (r["finer"].diverged and r["newton"].diverged)]
     reproduced = sum(r["default"].cost >= DIVERGED_COST for r in reruns)
+    named = sum("integrator failure" in r["default"].diverged_reason for r in reruns)
     lines = ["# Held-out divergences that are step-control failures", "",
              f"Rebuilt by `python scripts/integrator_failures.py --bench {bench.relative_to(ROOT) if bench.is_relative_to(ROOT) else bench}` "
              f"({wall:.0f} s on 2 cores).", "",
              f"Of the bench's {len(rows)} tuner rows, {len(estimates)} have an incumbent that hits the divergence "
              f"penalty on 1 to {args.max_draws} of its {len(draws)} held-out draws ({whole} more diverge on more "
              f"draws than that and are not rerun). Their {len(reruns)} penalised draws, rerun: the default step "
-             f"control reproduces the penalty on {reproduced}; **{len(finished)} of {len(reruns)} finish** with two "
+             f"control reproduces the penalty on {reproduced} (the loop names {named} of them an integrator "
+             f"failure); **{len(finished)} of {len(reruns)} finish** with two "
              "more step halvings allowed (max_level 8) or 40 Newton iterations, so they are failures of the "
              "integrator's step control at its limits (default max_level 6, 20 Newton iterations), which the "
              "closed loop ends as a divergence like a controller blow-up.", "",

@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.sim.closed_loop import pid_gain_matrix
+from fj_gym.sim.closed_loop import DIVERGENCE_CAUSES, INTEGRATOR_FAILURE, pid_gain_matrix
+from fj_gym.sim.stepping import StepControl
 from fj_gym.task.episode import evaluate, run_scenario, torque_error
 from fj_gym.task.metrics import DIVERGED_COST, torque_ripple
 from fj_gym.task.scenario import make_scenario
+from fj_gym.task.scenario_sets import scenario_set
 
 SHORT = make_scenario("short")
 
@@ -72,6 +74,20 @@ def test_exploding_adaptation_is_a_flagged_finite_penalty():
     metrics, traj = evaluate(SHORT, None, gains=ControllerGains(gamma1=6e4))
     assert traj.diverged and metrics.diverged
     assert metrics.cost == DIVERGED_COST and np.isfinite(metrics.cost)
+    assert traj.diverged_cause in DIVERGENCE_CAUSES[1:] and f"({traj.diverged_cause})" in metrics.diverged_reason
+
+
+def test_an_integrator_failure_is_named_as_such_and_finer_step_control_finishes_it():
+    # Held-out draw 65 of `paper` at Kd = 1 (scripts/integrator_failures.py): Newton fails at the
+    # finest step just after the impact; two more step halvings get through.
+    draw = scenario_set(make_scenario("paper"), "validation", None)[65]
+    metrics, traj = evaluate(draw, (0.0, 0.0, 1.0))
+    assert traj.diverged and traj.diverged_cause == DIVERGENCE_CAUSES[INTEGRATOR_FAILURE]
+    assert metrics.diverged_reason.startswith("diverged at t = 3.140 s (integrator failure")
+    finer, _ = evaluate(draw, (0.0, 0.0, 1.0), step=StepControl(max_level=8))
+    assert not finer.diverged and finer.cost < 2.0
+    finished, traj = evaluate(SHORT, (2.0, 1.0, 2.0))
+    assert not traj.diverged and traj.diverged_cause == "" and finished.diverged_reason == ""
 
 
 @pytest.mark.parametrize("gains", [(np.nan, 1, 1), (1, np.inf, 1), (1, 2), np.zeros((2, 3))])

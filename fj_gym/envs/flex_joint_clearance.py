@@ -424,7 +424,7 @@ class FlexJointClearanceEnv(gym.Env):
         self._cost_so_far += cost
         reason = ""
         if episode.diverged:
-            reason = f"diverged at t = {episode.diverged_at_s:.3f} s"
+            reason = f"diverged at t = {episode.diverged_at_s:.3f} s ({episode.diverged_cause})"
         elif baseline is None:
             reason = "the no-PID baseline of this scenario and controller diverged"
         info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),

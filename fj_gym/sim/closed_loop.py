@@ -36,6 +36,7 @@ class ClosedLoopTrajectory:
     """Decimated closed-loop output (time axis first). Units: rad, rad/s, N·m, V, A, N, m.
 
     diagnostics columns: ‖z₁‖ [rad], ‖z₂‖ [rad/s], ‖z₃‖ [A], V [-], ‖Ŵ₁‖, ‖Ŵ₂‖, barrier flag.
+    diverged_cause: why a diverged run ended, one of DIVERGENCE_CAUSES ("" if it did not).
     """
 
     t: np.ndarray
@@ -55,15 +56,22 @@ class ClosedLoopTrajectory:
     barrier_violations: int
     diverged: bool
     diverged_at_s: float
+    diverged_cause: str
     steps: int
     rejected_steps: int
     wall_s: float
 
 
 # Integer counters of a LoopState: next tick to run, output rows written, step-control level,
-# consecutive barrier-breach ticks, status (RUNNING / FINISHED / DIVERGED).
-TICK, ROW, LEVEL, BREACH, STATUS = 0, 1, 2, 3, 4
+# consecutive barrier-breach ticks, status (RUNNING / FINISHED / DIVERGED), divergence cause.
+TICK, ROW, LEVEL, BREACH, STATUS, CAUSE = 0, 1, 2, 3, 4, 5
 RUNNING, FINISHED, DIVERGED = 0, 1, 2
+# Why a DIVERGED episode ended (counters[CAUSE]); DIVERGENCE_CAUSES[code] says it in words.
+NO_CAUSE, NON_FINITE, TRACKING_LIMIT, BARRIER_BREACH, EXPLODING_WEIGHTS, INTEGRATOR_FAILURE = range(6)
+DIVERGENCE_CAUSES = ("", "non-finite state or command", "tracking error beyond the divergence limit",
+                     "barrier breach", "exploding RBF weights",
+                     "integrator failure: Newton did not converge at the finest step, or the state became "
+                     "non-finite")
 # Float settings of a LoopState: control period [s], finest step [s], Newton tolerance, divergence limit [rad],
 # diverged-at time [s] (−1 while not diverged).
 DT, UNIT, NEWTON_TOL, DIVERGENCE, DIVERGED_AT = 0, 1, 2, 3, 4
@@ -139,9 +147,14 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
                 worst = err
         counters[BREACH] = counters[BREACH] + 1 if diag[6] > 0.0 else 0
         weights_ok = diag[4] <= WEIGHT_LIMIT and diag[5] <= WEIGHT_LIMIT  # False for NaN too
-        if (not finite or worst > state.reals[DIVERGENCE] or counters[BREACH] >= BARRIER_BREACH_TICKS
-                or not weights_ok):
-            return _diverge(state, tick * dt)
+        if not finite:
+            return _diverge(state, tick * dt, NON_FINITE)
+        if worst > state.reals[DIVERGENCE]:
+            return _diverge(state, tick * dt, TRACKING_LIMIT)
+        if counters[BREACH] >= BARRIER_BREACH_TICKS:
+            return _diverge(state, tick * dt, BARRIER_BREACH)
+        if not weights_ok:
+            return _diverge(state, tick * dt, EXPLODING_WEIGHTS)
         system.inputs.command[:] = voltage
         if tick == 0:
             acc[:] = initial_acceleration(system, 0.0, x, v)
@@ -150,15 +163,16 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
                         unit, counters[LEVEL], state.ints[MAX_LEVEL], state.error_atol, state.reals[NEWTON_TOL],
                         state.ints[MAX_NEWTON], state.stats, state.newton_cache)
         if level < 0:
-            return _diverge(state, (tick + 1) * dt)
+            return _diverge(state, (tick + 1) * dt, INTEGRATOR_FAILURE)
         counters[LEVEL] = level
         counters[TICK] = tick + 1
     return counters[STATUS]
 
 
 @njit(cache=True)
-def _diverge(state, t):
+def _diverge(state, t, cause):
     state.counters[STATUS] = DIVERGED
+    state.counters[CAUSE] = cause
     state.reals[DIVERGED_AT] = t
     return DIVERGED
 
@@ -234,6 +248,11 @@ class Episode:
         """Time the episode ended as diverged [s], −1 otherwise."""
         return float(self.state.reals[DIVERGED_AT])
 
+    @property
+    def diverged_cause(self) -> str:
+        """Why the episode ended as diverged (one of DIVERGENCE_CAUSES), "" otherwise."""
+        return DIVERGENCE_CAUSES[int(self.state.counters[CAUSE])] if self.diverged else ""
+
 
 def _copied(value):
     """`value` with its writable arrays copied, recursing into (named) tuples."""
@@ -272,7 +291,7 @@ def make_episode(plant_arm, nominal_arm, reference, q0, gains: ControllerGains |
     state = LoopState(
         x=x.copy(), v=v.copy(), acc=np.zeros(n), a_var=np.zeros(n), controller=initial_controller_state(),
         newton_cache=make_newton_cache(n, drive_links(system)), stats=np.zeros(N_STATS, dtype=np.int64),
-        counters=np.zeros(5, dtype=np.int64), reals=np.array([control_period, unit, step.newton_tol,
+        counters=np.zeros(6, dtype=np.int64), reals=np.array([control_period, unit, step.newton_tol,
                                                                 DIVERGENCE_LIMIT_RAD, -1.0]),
         ints=np.array([units_per_tick, ticks_per_output, step.max_level, step.max_newton], dtype=np.int64),
         coeffs=step.coefficient_array(), error_atol=step.error_weights(system), xd=arrays[0], xd_dot=arrays[1],
@@ -371,7 +390,7 @@ def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTraj
         normal_force=state.out_force[:row].copy(), tool_position=state.out_tool[:row].copy(), diagnostics=diags,
         contact_events=latches.contact_events.copy(), contact_onsets=latches.event_log[:count].copy(),
         peak_contact_force=latches.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
-        diverged=episode.diverged, diverged_at_s=episode.diverged_at_s,
+        diverged=episode.diverged, diverged_at_s=episode.diverged_at_s, diverged_cause=episode.diverged_cause,
         steps=int(state.stats[STAT_STEPS]), rejected_steps=int(state.stats[STAT_REJECTED]), wall_s=wall_s)
 
 

@@ -136,7 +136,7 @@ def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baselin
           weights: CostWeights | None = None) -> EpisodeMetrics:
     """Metrics and cost J of a finished (or diverged) run. Never raises for a diverging run: it gets
     the finite penalty and diverged=True."""
-    reason = f"diverged at t = {traj.diverged_at_s:.3f} s" if traj.diverged else ""
+    reason = f"diverged at t = {traj.diverged_at_s:.3f} s ({traj.diverged_cause})" if traj.diverged else ""
     if normalisation is None:
         # No finite J without a baseline: the row is kept, scored as diverged.
         ripple0, settling0, tracking0, tool_reference = np.ones(6), np.ones(6), np.ones(6), traj.tool_position

@@ -5,7 +5,7 @@
 For every row of the bench's runs.jsonl whose incumbent hits the divergence penalty (J = 1000)
 on at least one and at most `--max-draws` of its held-out draws (an isolated failure, not a
 gain vector that diverges everywhere), reruns each such draw three ways: with the default step
-control (it must reproduce the 1000), with two more halvings of the step allowed
+control (the report counts the draws where it reproduces the 1000), with two more halvings of the step allowed
 (`max_level` 6 → 8) and with 40 Newton iterations instead of 20. A draw that finishes under
 either is a failure of the integrator's step control at its limits, which the loop reports as a
 divergence like any other. Writes `--out` (default results/integrator_failures.md). Nothing
@@ -36,7 +36,8 @@ FINER_LEVELS = StepControl(max_level=8)
 MORE_NEWTON = StepControl(max_newton=40)
 
 
-def penalised_draws(row: dict) -> np.ndarray:
+def penalised_draws(row: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(indices of the held-out draws at the divergence penalty, every draw's cost) of a bench row."""
     costs = row.get("val_costs") or []
     costs = np.asarray(costs[0] if costs and isinstance(costs[0], list) else costs, dtype=float)
     return np.flatnonzero(costs >= DIVERGED_COST), costs

@@ -26,7 +26,7 @@ so rerunning the command resumes, also on a fresh checkout. The budgeted RL tune
 from the fj-bench tables in `--bench` (default `results/bench/paper`, written by
 `fj-bench run paper --out results/bench/paper`).
 
-Full run (about 5 h on 2 cores, by machine; see docs/rl.md); rerunning it resumes::
+Full run (about 5.5 h on 2 cores, by machine; see docs/rl.md); rerunning it resumes::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py --seeds 5
 
@@ -461,7 +461,8 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
         parts.append("the policy's gains, median over seeds and scenarios, are (Kp, Ki, Kd) = ("
                      + ", ".join(f"{value:.1f}" for value in median) + ")")
     curves = [run["summary"].get("learning_curve") or [] for run in record[key]]
-    if curves and all(curves):
+    has_curves = bool(curves) and all(curves)
+    if has_curves:
         length = min(len(curve) for curve in curves)
         first = float(np.median([curve[0]["val_cost"] for curve in curves]))
         last = float(np.median([curve[length - 1]["val_cost"] for curve in curves]))
@@ -472,7 +473,7 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
                      f"{last:.3g} at {curves[0][length - 1]['timesteps']:,}, lowest {medians[lowest]:.3g} at "
                      f"{curves[0][lowest]['timesteps']:,} (the best constant on the same draws: {reference:.3g})")
     text = "**Why**: " + "; ".join(parts) + "."
-    if no_pid == seeds and key == "amortized" and curves and all(curves) and last > reference:
+    if no_pid == seeds and key == "amortized" and has_curves and last > reference:
         # a reading of the figures above, not a measured cause: the report says so
         text += (" The policy settles away from the no-PID gains, which lie at the centre of the box where a fresh "
                  "policy starts. A likely cause, not tested here: PPO maximises the reward under its own "
@@ -482,15 +483,20 @@ def why_line(record: dict, key: str, constant_budget: int) -> str:
     return text
 
 
+def per_scenario_rows(record: dict, tuner: str, index: int) -> dict:
+    """{seed: validated row} of `tuner` run from scratch on held-out scenario `index`."""
+    label = record["paper"][index]["scenario"]
+    return {p["seed"]: p["row"] for p in record["per_scenario"] if p["tuner"] == tuner and p["row"]["scenario"] == label}
+
+
 def per_scenario_line(record: dict, tuners, tuner_budget: int) -> str:
     """The amortized policy against each per-scenario tuner: on how many held-out scenarios it is
     better, tied or worse beyond twice the combined validation SE (paired by seed)."""
     parts = []
     for tuner in tuners:
         counts = {"better": 0, "tied": 0, "worse": 0}
-        for index, paper_row in enumerate(record["paper"]):
-            runs = {p["seed"]: p["row"] for p in record["per_scenario"]
-                    if p["tuner"] == tuner and p["row"]["scenario"] == paper_row["scenario"]}
+        for index in range(len(record["paper"])):
+            runs = per_scenario_rows(record, tuner, index)
             pairs = [(run["rows"][index], runs[run["seed"]]) for run in record["amortized"] if run["seed"] in runs]
             if not pairs:
                 continue
@@ -526,22 +532,17 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
               + " | ".join(f"{t} per scenario ({args['tuner_budget']} evaluations each)"
                            for t in args["per_scenario_tuners"]) + " | paper gains | policy beats constant? |",
               "|---" * (5 + len(args["per_scenario_tuners"])) + "|"]
+    verdicts = []
     for index, scenario in enumerate(held_out):
         policy = [run["rows"][index]["val_cost"] for run in record["amortized"]]
         constant = [c["rows"][index]["val_cost"] for c in record["constants"]["amortized"]]
-        se = combined_se(record["amortized"], record["constants"]["amortized"], index)
-        tuners = []
-        for tuner in args["per_scenario_tuners"]:
-            costs = [p["row"]["val_cost"] for p in record["per_scenario"]
-                     if p["tuner"] == tuner and p["row"]["scenario"] == record["paper"][index]["scenario"]]
-            tuners.append(fmt(costs))
+        verdicts.append(beats(policy, constant, combined_se(record["amortized"], record["constants"]["amortized"],
+                                                            index)))
+        tuners = [fmt([row["val_cost"] for row in per_scenario_rows(record, tuner, index).values()])
+                  for tuner in args["per_scenario_tuners"]]
         label = f"c = {scenario['clearance_mm']} mm, m = {scenario['payload_kg']} kg"
         lines.append(f"| {label} | {fmt(policy)} | {fmt(constant)} | " + " | ".join(tuners)
-                     + f" | {record['paper'][index]['val_cost']:.4f} | {beats(policy, constant, se)} |")
-    verdicts = [beats([run["rows"][i]["val_cost"] for run in record["amortized"]],
-                      [c["rows"][i]["val_cost"] for c in record["constants"]["amortized"]],
-                      combined_se(record["amortized"], record["constants"]["amortized"], i))
-                for i in range(len(held_out))]
+                     + f" | {record['paper'][index]['val_cost']:.4f} | {verdicts[-1]} |")
     wins = sum(verdict.startswith("yes") for verdict in verdicts)
     if any(c["tuned"].get("source") == "no-pid" and row["val_cost"] < 1.0
            for c in record["constants"]["amortized"] for row in c["rows"]):

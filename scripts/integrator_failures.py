@@ -4,13 +4,14 @@
 
 For every row of the bench's runs.jsonl whose incumbent hits the divergence penalty (J = 1000)
 on at least one and at most `--max-draws` of its held-out draws (an isolated failure, not a
-gain vector that diverges everywhere), reruns each such draw three ways: with the default step
-control (the report counts the draws where it reproduces the 1000), with two more halvings of the step allowed
-(`max_level` 6 → 8) and with 40 Newton iterations instead of 20. A draw that finishes under
-either is a failure of the integrator's step control at its limits, which the loop reports as a
-divergence like any other. Writes `--out` (default results/integrator_failures.md). Nothing
-here changes a bench figure: the "mean with the finished reruns" column is an estimate of what
-the row would score if those draws finished, labelled as such.
+gain vector that diverges everywhere), reruns each such draw three ways: with today's default
+step control (the report counts the draws where it still gives the 1000, and the steps its
+failure path `rescue_step` finished), with two more halvings of the step allowed (`max_level`
+6 → 8) and with 40 Newton iterations instead of 20. A draw that finishes under either is a
+failure of the step control at its limits, not the controller's. Writes `--out` (default
+results/integrator_failures.md). Nothing here changes a bench figure: the "mean with the
+finished reruns" column is an estimate of what the row would score if those draws finished,
+labelled as such.
 """
 from __future__ import annotations
 
@@ -72,11 +73,11 @@ def main(argv=None) -> int:
         gains = np.asarray(row["best_gains"], dtype=float)
         finished_costs = costs.copy()
         for index in indices:
-            default, _ = evaluate(draws[index], gains)
+            default, default_traj = evaluate(draws[index], gains)
             finer, _ = evaluate(draws[index], gains, step=FINER_LEVELS)
             newton, _ = evaluate(draws[index], gains, step=MORE_NEWTON)
             reruns.append({"tuner": row["tuner"], "seed": row["seed"], "draw": int(index), "default": default,
-                           "finer": finer, "newton": newton})
+                           "rescued": default_traj.rescued_steps, "finer": finer, "newton": newton})
             if not finer.diverged:
                 finished_costs[index] = finer.cost
         estimates.append((row, len(indices), float(costs.mean()), float(finished_costs.mean())))
@@ -90,18 +91,20 @@ def main(argv=None) -> int:
              f"({wall:.0f} s on 2 cores).", "",
              f"Of the bench's {len(rows)} tuner rows, {len(estimates)} have an incumbent that hits the divergence "
              f"penalty on 1 to {args.max_draws} of its {len(draws)} held-out draws ({whole} more diverge on more "
-             f"draws than that and are not rerun). Their {len(reruns)} penalised draws, rerun: the default step "
+             f"draws than that and are not rerun). Their {len(reruns)} penalised draws, rerun: today's default step "
              f"control reproduces the penalty on {reproduced} (the loop names {named} of them an integrator "
-             f"failure); **{len(finished)} of {len(reruns)} finish** with two "
+             f"failure; its failure path finished {sum(r['rescued'] > 0 for r in reruns)} of them); "
+             f"**{len(finished)} of {len(reruns)} finish** with two "
              "more step halvings allowed (max_level 8) or 40 Newton iterations, so they are failures of the "
-             "integrator's step control at its limits (default max_level 6, 20 Newton iterations), which the "
-             "closed loop ends as a divergence like a controller blow-up.", "",
+             "integrator's step control at its limits (max_level 6, 20 Newton iterations), not of the "
+             "controller.", "",
              "Draws involved (index: count): " + ", ".join(f"{draw}: {count}" for draw, count in
                                                           sorted(Counter(r['draw'] for r in reruns).items())) + ".",
-             "", "| tuner | seed | draw | default: J, reason | max_level 8: J | 40 Newton: J |", "|---|---|---|---|---|---|"]
+             "", "| tuner | seed | draw | default: J, reason (rescued steps) | max_level 8: J | 40 Newton: J |",
+             "|---|---|---|---|---|---|"]
     for r in reruns:
         lines.append(f"| {r['tuner']} | {r['seed']} | {r['draw']} | {r['default'].cost:.4g}, "
-                     f"{r['default'].diverged_reason or 'finished'} | {r['finer'].cost:.4g} | {r['newton'].cost:.4g} |")
+                     f"{r['default'].diverged_reason or 'finished'} ({r['rescued']}) | {r['finer'].cost:.4g} | {r['newton'].cost:.4g} |")
     lines += ["", "What each row would score if its failing draws finished (max_level 8 reruns in place of the "
               "penalty; an estimate, not a bench figure):", "",
               "| tuner | seed | penalised draws | validated J (bench) | with the finished reruns |", "|---|---|---|---|---|"]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.sim.closed_loop import DIVERGENCE_CAUSES, INTEGRATOR_FAILURE, pid_gain_matrix
+from fj_gym.sim.closed_loop import BARRIER_BREACH, DIVERGENCE_CAUSES, pid_gain_matrix
 from fj_gym.sim.stepping import StepControl
 from fj_gym.task.episode import evaluate, run_scenario, torque_error
 from fj_gym.task.metrics import DIVERGED_COST, torque_ripple
@@ -77,15 +77,22 @@ def test_exploding_adaptation_is_a_flagged_finite_penalty():
     assert traj.diverged_cause in DIVERGENCE_CAUSES[1:] and f"({traj.diverged_cause})" in metrics.diverged_reason
 
 
-def test_an_integrator_failure_is_named_as_such_and_finer_step_control_finishes_it():
+def test_a_failing_finest_step_is_rescued_and_a_genuine_blow_up_still_diverges_with_its_cause():
     # Held-out draw 65 of `paper` at Kd = 1 (scripts/integrator_failures.py): Newton fails at the
-    # finest step just after the impact; two more step halvings get through.
+    # finest step just after the impact (3.14 s); the failure path finishes it, close to a run
+    # with two more step halvings allowed everywhere.
     draw = scenario_set(make_scenario("paper"), "validation", None)[65]
-    metrics, traj = evaluate(draw, (0.0, 0.0, 1.0))
-    assert traj.diverged and traj.diverged_cause == DIVERGENCE_CAUSES[INTEGRATOR_FAILURE]
-    assert metrics.diverged_reason.startswith("diverged at t = 3.140 s (integrator failure")
-    finer, _ = evaluate(draw, (0.0, 0.0, 1.0), step=StepControl(max_level=8))
-    assert not finer.diverged and finer.cost < 2.0
+    rescued, traj = evaluate(draw, (0.0, 0.0, 1.0))
+    assert not traj.diverged and traj.rescued_steps >= 1 and traj.diverged_cause == ""
+    finer, finer_traj = evaluate(draw, (0.0, 0.0, 1.0), step=StepControl(max_level=8))
+    assert not finer.diverged and finer_traj.rescued_steps == 0
+    assert abs(rescued.cost - finer.cost) < 0.05 * finer.cost
+    # Kd = −30 destabilises the loop: it diverges with every step control, and says why.
+    for step in (StepControl(), StepControl(base_step=1e-5, max_level=8, max_newton=60)):
+        blown, traj = evaluate(SHORT, (0.0, 0.0, -30.0), step=step)
+        assert blown.diverged and blown.cost == DIVERGED_COST and traj.diverged_at_s < 0.3
+        assert traj.diverged_cause == DIVERGENCE_CAUSES[BARRIER_BREACH]
+        assert blown.diverged_reason.endswith(f"({DIVERGENCE_CAUSES[BARRIER_BREACH]})")
     finished, traj = evaluate(SHORT, (2.0, 1.0, 2.0))
     assert not traj.diverged and traj.diverged_cause == "" and finished.diverged_reason == ""
 

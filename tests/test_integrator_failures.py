@@ -38,6 +38,7 @@ def test_a_penalised_draw_is_rerun_and_counted(script, tmp_path):
     assert script.main(["--bench", str(tmp_path), "--out", str(out)]) == 0
     text = out.read_text()
     assert "Of the bench's 2 tuner rows, 1 have" in text
-    assert "reproduces the penalty on 0 (the loop names 0 of them an integrator failure); **1 of 1 finish**" in text
+    assert ("reproduces the penalty on 0 (the loop names 0 of them an integrator failure; its failure path "
+            "finished 0 of them); **1 of 1 finish**") in text
     assert "Draws involved (index: count): 1: 1." in text
     assert "| t | 0 | 1 | 8.805 |" in text  # the bench mean (127 + 1000) / 128

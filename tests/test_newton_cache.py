@@ -17,7 +17,8 @@ from fj_gym.dynamics.arm_system import make_arm_system
 from fj_gym.dynamics.contact import clearance_force, clearance_terms
 from fj_gym.integrators import (advance, coefficient_array, generalized_alpha, genalpha_step, initial_acceleration,
                                 make_newton_cache)
-from fj_gym.integrators.genalpha import ETA_REUSES, MAX_ETA, N_STATS, STAT_STEPS
+from fj_gym.integrators.genalpha import (ETA_REUSES, INFO_FACTORIZATIONS, MAX_ETA, N_STATS, STAT_NEWTON_ITERATIONS,
+                                         STAT_STEPS)
 from fj_gym.integrators.interface import borrowed, system_iteration_matrix, system_residual
 from fj_gym.integrators.linalg import lu_factor, lu_solve, make_profile
 from fj_gym.presets import paper_arm
@@ -270,7 +271,7 @@ def test_advance_records_the_predictor_history(arm_state, pose):
     acc = initial_acceleration(system, 0.0, x, v)
     a_var = acc.copy()
     cache = make_newton_cache(x.shape[0])
-    assert np.isnan(cache[5]).all()
+    assert np.isnan(cache.info[:INFO_FACTORIZATIONS]).all() and cache.info[INFO_FACTORIZATIONS] == 0.0
     stats = np.zeros(N_STATS, dtype=np.int64)
     level = advance(system, coeffs, x, v, acc, a_var, 0.0, units, unit, 0, step.max_level,
                     step.error_weights(system), step.newton_tol, step.max_newton, stats, cache)
@@ -279,3 +280,4 @@ def test_advance_records_the_predictor_history(arm_state, pose):
     assert unit <= h_last <= step.base_step
     assert np.isfinite(cache[4][2]).all() and not np.array_equal(cache[4][2], acc)
     assert np.isfinite(cache[5][:2]).all()  # the last factor's (β′, γ′), for the next call
+    assert 1 <= cache.info[INFO_FACTORIZATIONS] <= stats[STAT_NEWTON_ITERATIONS]

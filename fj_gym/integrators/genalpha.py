@@ -35,12 +35,19 @@ NewtonCache = namedtuple("NewtonCache", ["lu", "pivots", "order", "profile", "wo
 #: The drive-pattern factor's part of it: link coordinate per joint, factors (p, 6), kind (1,).
 DriveStorage = namedtuple("DriveStorage", ["links", "factors", "kind"])
 # NewtonCache.info fields and NewtonCache.work rows.
-INFO_BETA, INFO_GAMMA, INFO_LAST_STEP, INFO_ETA, INFO_ETA_STOPS = range(5)
+INFO_BETA, INFO_GAMMA, INFO_LAST_STEP, INFO_ETA, INFO_ETA_STOPS, INFO_FACTORIZATIONS = range(6)
 WORK_DELTA, WORK_SOLVE, WORK_LAST_ACC = range(3)
 # Fields of the int64 statistics `advance` accumulates: accepted steps, rejected steps, Newton
-# iterations, steps accepted at the finest level with the error over tolerance.
-STAT_STEPS, STAT_REJECTED, STAT_NEWTON_ITERATIONS, STAT_FORCED = range(4)
-N_STATS = 4
+# iterations, steps accepted at the finest level with the error over tolerance, finest steps whose
+# Newton iteration failed and that `rescue_step` finished.
+STAT_STEPS, STAT_REJECTED, STAT_NEWTON_ITERATIONS, STAT_FORCED, STAT_RESCUED = range(5)
+N_STATS = 5
+# The failure path (`rescue_step`): a finest step whose Newton iteration fails is retried from its
+# committed state with RESCUE_NEWTON_FACTOR times the iterations on a fresh factor, then halved up
+# to RESCUE_LEVELS more times. It runs only where `advance` used to give up, so every run that
+# finished before keeps its bits.
+RESCUE_LEVELS = 6
+RESCUE_NEWTON_FACTOR = 3
 
 
 def generalized_alpha(rho_inf: float = 0.8) -> Coefficients:
@@ -113,7 +120,7 @@ ETA_REUSES = 8
 @njit(cache=True)
 def make_newton_cache(n, drive_links=None):
     """Newton storage kept by the caller across steps: a `NewtonCache` of
-    lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (5,), drive.
+    lu (n, n), pivots (n,), order (n,), profile (n, 4), work (3, n), info (6,), drive.
 
     info[INFO_BETA], info[INFO_GAMMA] are the (β′, γ′) the factor was made for,
     so that a later step of the same size starts from it instead of
@@ -122,7 +129,8 @@ def make_newton_cache(n, drive_links=None):
     info[INFO_ETA] is η = θ/(1 − θ) for the contraction θ last measured on the
     factor held (the ratio of its first two successive undamped corrections in
     a step) and info[INFO_ETA_STOPS] the steps that have stopped on it since
-    (see genalpha_step). NaN: none yet. work[WORK_DELTA] holds the Newton
+    (see genalpha_step). NaN: none yet. info[INFO_FACTORIZATIONS] counts the
+    factorisations made (a profiling figure). work[WORK_DELTA] holds the Newton
     correction, work[WORK_SOLVE] the solver's scratch.
 
     drive_links (int64 (p,), optional): the link coordinate of each joint of a
@@ -131,8 +139,9 @@ def make_newton_cache(n, drive_links=None):
     closed form, bit-identically. drive is a `DriveStorage`; kind[0] = 1 while
     the factor held is a drive_factor one.
     """
-    info = np.empty(5)
+    info = np.empty(6)
     info[:] = np.nan
+    info[INFO_FACTORIZATIONS] = 0.0
     if drive_links is None:
         links = np.zeros(0, dtype=np.int64)
     else:
@@ -238,8 +247,9 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
         while True:
             if refresh:
                 matrix = system_iteration_matrix(system, t_new, x_new, v_new, acc_new, beta_prime, gamma_prime)
+                info[INFO_FACTORIZATIONS] += 1.0
                 if not factor_newton(matrix, lu, pivots, order, profile, drive):
-                    info[:] = np.nan
+                    info[:INFO_FACTORIZATIONS] = np.nan
                     return False, iteration + 1
                 info[INFO_BETA], info[INFO_GAMMA] = beta_prime, gamma_prime
                 info[INFO_ETA] = np.nan
@@ -313,7 +323,7 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
     stats (int64[N_STATS]) accumulates accepted steps (stats[STAT_STEPS]), rejected steps
     (STAT_REJECTED), Newton iterations (STAT_NEWTON_ITERATIONS) and error-forced acceptances
     (STAT_FORCED). Returns the new level, or −1 on failure (non-convergence at the finest
-    step or a non-finite state).
+    step or a non-finite state, after `rescue_step` failed too).
     cache: a make_newton_cache() tuple kept by the caller across calls (it
     carries the Newton factor and the predictor's history from step to step).
     """
@@ -351,7 +361,12 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
             level += 1
             continue
         if not ok:
-            return -1
+            if not rescue_step(system, coeffs, t_new - h, t_new, h, state_x, state_v, state_acc, state_a,
+                               newton_tol, max_iter, stats, cache):
+                return -1
+            stats[STAT_RESCUED] += 1
+            k += span
+            continue
         if error > 1.0:
             stats[STAT_FORCED] += 1
         system_commit(system, t_new, x_new, v_new, acc_new)
@@ -368,6 +383,60 @@ def advance(system, coeffs, state_x, state_v, state_acc, state_a, t_start, n_uni
         if level > 0 and error < 0.0625 and (k % (2 * span)) == 0:
             level -= 1
     return level
+
+
+# The failure path calls the step rather than inlining a second copy of it.
+_called_genalpha_step = njit(cache=True)(genalpha_step.py_func)
+
+
+@njit(cache=True)
+def rescue_step(system, coeffs, t_start, t_end, h, x, v, acc, a_var, newton_tol, max_iter, stats, cache):
+    """Failure path of `advance`: integrate [t_start, t_end] (one step h) whose Newton iteration failed.
+
+    From the committed state, the step is retried on a fresh factor with RESCUE_NEWTON_FACTOR × max_iter
+    iterations; a sub-step that still fails is halved, down to h / 2^RESCUE_LEVELS, and each
+    converged sub-step is committed (contact latches) before the next, so nothing is undone. A
+    sub-step that converges lets the next one double again on its own grid. The local-error test
+    is not applied below the finest step (the step was accepted there anyway). Updates x, v, acc,
+    a_var and stats in place; returns False (the state is then that of the last committed
+    sub-step) if a sub-step fails at the deepest level.
+    """
+    n = x.shape[0]
+    x_new = np.empty(n)
+    v_new = np.empty(n)
+    acc_new = np.empty(n)
+    a_new = np.empty(n)
+    iterations = RESCUE_NEWTON_FACTOR * max_iter
+    sub_units = 1 << RESCUE_LEVELS
+    sub_unit = h / sub_units
+    level = 0
+    k = 0
+    while k < sub_units:
+        span = 1 << (RESCUE_LEVELS - level)
+        step = span * sub_unit
+        t_new = t_end if k + span == sub_units else t_start + (k + span) * sub_unit
+        cache.info[INFO_BETA] = np.nan  # a fresh factor at the first iterate
+        ok, used = _called_genalpha_step(system, coeffs, t_new, step, x, v, acc, a_var, newton_tol, iterations,
+                                         x_new, v_new, acc_new, a_new, cache)
+        stats[STAT_NEWTON_ITERATIONS] += used
+        if not ok:
+            if level == RESCUE_LEVELS:
+                return False
+            stats[STAT_REJECTED] += 1
+            level += 1
+            continue
+        system_commit(system, t_new, x_new, v_new, acc_new)
+        cache.work[WORK_LAST_ACC][:] = acc
+        cache.info[INFO_LAST_STEP] = step
+        x[:] = x_new
+        v[:] = v_new
+        acc[:] = acc_new
+        a_var[:] = a_new
+        stats[STAT_STEPS] += 1
+        k += span
+        if level > 0 and (k % (2 * span)) == 0:
+            level -= 1
+    return True
 
 
 @njit(cache=True)

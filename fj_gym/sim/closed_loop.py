@@ -20,8 +20,8 @@ from numba import njit, prange, typed
 from ..control.backstepping import ControllerGains, controller_step, initial_controller_state, make_nominal_model
 from ..dynamics.arm_system import (VOLTAGE_INPUT, drive_links, make_arm_system, normal_forces_into, spring_torque,
                                    tool_position)
-from ..integrators.genalpha import (N_STATS, STAT_REJECTED, STAT_STEPS, advance, initial_acceleration,
-                                   make_newton_cache)
+from ..integrators.genalpha import (INFO_FACTORIZATIONS, N_STATS, STAT_NEWTON_ITERATIONS, STAT_REJECTED,
+                                   STAT_RESCUED, STAT_STEPS, advance, initial_acceleration, make_newton_cache)
 from .initial import seated_state
 from .stepping import StepControl, positive_period, whole_multiple
 
@@ -37,6 +37,8 @@ class ClosedLoopTrajectory:
 
     diagnostics columns: ‖z₁‖ [rad], ‖z₂‖ [rad/s], ‖z₃‖ [A], V [-], ‖Ŵ₁‖, ‖Ŵ₂‖, barrier flag.
     diverged_cause: why a diverged run ended, one of DIVERGENCE_CAUSES ("" if it did not).
+    steps, rejected_steps, newton_iterations, factorizations: the integrator's work; rescued_steps:
+    finest steps whose Newton iteration failed and that the failure path (`rescue_step`) finished.
     """
 
     t: np.ndarray
@@ -60,6 +62,9 @@ class ClosedLoopTrajectory:
     steps: int
     rejected_steps: int
     wall_s: float
+    newton_iterations: int = 0
+    factorizations: int = 0
+    rescued_steps: int = 0
 
 
 # Integer counters of a LoopState: next tick to run, output rows written, step-control level,
@@ -391,7 +396,9 @@ def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTraj
         contact_events=latches.contact_events.copy(), contact_onsets=latches.event_log[:count].copy(),
         peak_contact_force=latches.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
         diverged=episode.diverged, diverged_at_s=episode.diverged_at_s, diverged_cause=episode.diverged_cause,
-        steps=int(state.stats[STAT_STEPS]), rejected_steps=int(state.stats[STAT_REJECTED]), wall_s=wall_s)
+        steps=int(state.stats[STAT_STEPS]), rejected_steps=int(state.stats[STAT_REJECTED]), wall_s=wall_s,
+        newton_iterations=int(state.stats[STAT_NEWTON_ITERATIONS]),
+        factorizations=int(state.newton_cache.info[INFO_FACTORIZATIONS]), rescued_steps=int(state.stats[STAT_RESCUED]))
 
 
 def simulate_closed_loop(plant_arm, nominal_arm, reference, q0, pid_gains=None, gains: ControllerGains | None = None,

@@ -26,6 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from fj_gym.bench.runner import provenance  # noqa: E402
 from fj_gym.bench.storage import read_runs  # noqa: E402
 from fj_gym.envs.options import resolve_scenario  # noqa: E402
 from fj_gym.sim.stepping import StepControl  # noqa: E402
@@ -56,6 +57,7 @@ def main(argv=None) -> int:
     if not (bench / "runs.jsonl").is_file():
         parser.error(f"--bench: no runs.jsonl in {bench}")
     started = time.perf_counter()
+    source = provenance()
     rows = [row for row in read_runs(bench / "runs.jsonl") if row.get("kind") == "tuner" and not row.get("error")]
     if not rows:
         parser.error(f"--bench: no tuner rows in {bench / 'runs.jsonl'}")
@@ -88,7 +90,7 @@ def main(argv=None) -> int:
     named = sum("integrator failure" in r["default"].diverged_reason for r in reruns)
     lines = ["# Held-out divergences that are step-control failures", "",
              f"Rebuilt by `python scripts/integrator_failures.py --bench {bench.relative_to(ROOT) if bench.is_relative_to(ROOT) else bench}` "
-             f"({wall:.0f} s on 2 cores).", "",
+             f"({wall:.0f} s on 2 cores), commit {source.git_commit} (dirty tree: {source.git_dirty}).", "",
              f"Of the bench's {len(rows)} tuner rows, {len(estimates)} have an incumbent that hits the divergence "
              f"penalty on 1 to {args.max_draws} of its {len(draws)} held-out draws ({whole} more diverge on more "
              f"draws than that and are not rerun). Their {len(reruns)} penalised draws, rerun: today's default step "

@@ -1,6 +1,6 @@
 """Scan (gains, draw) pairs for runs that end for a numerical reason rather than the controller's.
 
-    python scripts/integrator_scan.py [--uniform 1000] [--per-joint 500] [--incumbent-draws 4]
+    python scripts/integrator_scan.py [--uniform 1000] [--per-joint 500] [--incumbent-draws 5]
                                       [--draws 256] [--out results/integrator_scan.md]
 
 Pairs: uniform 3-D gain vectors in the box, uniform 18-D per-joint vectors, and every distinct
@@ -62,27 +62,33 @@ def scan_pairs(uniform: int, per_joint: int, incumbent_draws: int, draws: int, b
     return pairs
 
 
+def pair_key(pair: dict) -> str:
+    return json.dumps([pair["kind"], pair["gains"], pair["draw"]])
+
+
 def run_pairs(pairs: list[dict], draws: tuple, rows_path: Path, progress: bool) -> list[dict]:
-    """Each pair's outcome with the default step control, resumed from rows_path."""
+    """Each pair's outcome with the default step control, resumed from rows_path (matched by kind,
+    gains and draw); rows_path is rewritten to hold exactly these pairs' rows, in order."""
     done = {}
     if rows_path.is_file():
         for line in rows_path.read_text().splitlines():
             row = json.loads(line)
-            done[row["index"]] = row
-    todo = [i for i in range(len(pairs)) if i not in done]
+            done[pair_key(row)] = row
+    todo = [pair for pair in pairs if pair_key(pair) not in done]
     with rows_path.open("a") as out:
         for start in range(0, len(todo), BATCH):
             batch = todo[start:start + BATCH]
-            metrics = evaluate_many([draws[pairs[i]["draw"]] for i in batch], [pairs[i]["gains"] for i in batch])
-            for i, m in zip(batch, metrics):
-                row = {"index": i, **pairs[i], "cost": m.cost, "diverged": m.diverged,
-                       "reason": m.diverged_reason}
-                done[i] = row
+            metrics = evaluate_many([draws[pair["draw"]] for pair in batch], [pair["gains"] for pair in batch])
+            for pair, m in zip(batch, metrics):
+                row = {**pair, "cost": m.cost, "diverged": m.diverged, "reason": m.diverged_reason}
+                done[pair_key(pair)] = row
                 out.write(json.dumps(row) + "\n")
             out.flush()
             if progress:
-                print(f"{len(done)}/{len(pairs)} pairs", flush=True)
-    return [done[i] for i in range(len(pairs))]
+                print(f"{start + len(batch)}/{len(todo)} new pairs", flush=True)
+    rows = [done[pair_key(pair)] for pair in pairs]
+    rows_path.write_text("".join(json.dumps(row) + "\n" for row in rows))
+    return rows
 
 
 def cause_of(row: dict) -> str:
@@ -98,7 +104,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--uniform", type=int, default=1000, help="uniform 3-D gain vectors")
     parser.add_argument("--per-joint", type=int, default=500, help="uniform 18-D gain vectors")
-    parser.add_argument("--incumbent-draws", type=int, default=4, help="draws per bench incumbent")
+    parser.add_argument("--incumbent-draws", type=int, default=5, help="draws per bench incumbent")
     parser.add_argument("--draws", type=int, default=256, help="pick draws from the first N validation draws")
     parser.add_argument("--bench", default=str(ROOT / "results" / "bench" / "paper"))
     parser.add_argument("--out", default=str(ROOT / "results" / "integrator_scan.md"))

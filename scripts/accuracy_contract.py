@@ -1,0 +1,168 @@
+"""The step control's accuracy contract: does a step control give the J a much finer one gives?
+
+    python scripts/accuracy_contract.py [--draws 32] [--candidate NAME=FIELD:VALUE,...] ...
+                                        [--out results/accuracy_contract.md]
+
+Five PID gain vectors (GAIN_VECTORS: no PID, the paper's, the problem study's best, a pure
+derivative one and the box's derivative edge) × the first `--draws` held-out draws of `paper`
+are scored with REFERENCE (base step 1e-5 s, local-error tolerances /100) and with each
+candidate step control (the default always, others with `--candidate`). Each J is normalised
+by the no-PID run of its own step control, as a user of that step control gets it. A candidate
+keeps the contract when, for every vector, its mean J is within 1% of the reference's mean (or
+within 2 combined SE, whichever is larger), when the per-draw J over all (vector, draw) pairs
+correlates with the reference's at r >= 0.95, and when it ranks the five vectors by mean J as
+the reference does. The per-pair costs are kept beside `--out` (`accuracy_contract.jsonl`), and
+a rerun resumes from them (the reference takes most of the time).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from fj_gym.bench.runner import provenance  # noqa: E402
+from fj_gym.constants import PAPER_GAINS  # noqa: E402
+from fj_gym.sim.stepping import StepControl  # noqa: E402
+from fj_gym.task.episode import evaluate_many  # noqa: E402
+from fj_gym.task.scenario import make_scenario  # noqa: E402
+from fj_gym.task.scenario_sets import scenario_set  # noqa: E402
+
+GAIN_VECTORS = {
+    "no PID": None,
+    "paper (10, 23, 25)": tuple(PAPER_GAINS),
+    "study best (-4.38, 1.01, 13.89)": (-4.38, 1.01, 13.89),
+    "(0, 0, 15)": (0.0, 0.0, 15.0),
+    "D edge (0, 0, 30)": (0.0, 0.0, 30.0),  # the box edge of Kd: half the D term's stability limit
+}
+REFERENCE = StepControl(base_step=1e-5, max_level=6, atol_eccentricity=1e-10, atol_angle=1e-8)
+MEAN_TOLERANCE = 0.01
+SE_MULTIPLE = 2.0
+MIN_CORRELATION = 0.95
+
+
+def parse_candidate(text: str) -> tuple[str, StepControl]:
+    """'NAME=field:value,field:value' → (NAME, StepControl(...)); ValueError naming the problem."""
+    name, _, fields = text.partition("=")
+    if not name or not fields:
+        raise ValueError(f"--candidate: expected NAME=field:value,..., got {text!r}")
+    settings = {}
+    for item in fields.split(","):
+        key, _, value = item.partition(":")
+        if key not in StepControl.__dataclass_fields__:
+            raise ValueError(f"--candidate: {key!r} is not a StepControl field")
+        kind = type(getattr(StepControl(), key))
+        settings[key] = kind(float(value)) if kind is not str else value
+    step = StepControl(**settings)
+    step.units_per_period(make_scenario("paper").control_period_s)  # the base step must divide the tick
+    return name, step
+
+
+def costs_of(step: StepControl, draws: tuple, rows_path: Path) -> tuple[dict, float]:
+    """{vector name: (draws,) J} for one step control, resumed from rows_path; and the CPU seconds spent."""
+    key = repr(step)
+    done = {}
+    if rows_path.is_file():
+        for line in rows_path.read_text().splitlines():
+            row = json.loads(line)
+            if row["step"] == key and row["draws"] == len(draws):
+                done[row["vector"]] = (np.array(row["costs"]), row["cpu_s"])
+    cpu_total = 0.0
+    for name, gains in GAIN_VECTORS.items():
+        if name not in done:
+            started = time.process_time()
+            metrics = evaluate_many(list(draws), [gains] * len(draws), step=step)
+            cpu = time.process_time() - started
+            costs = np.array([m.cost for m in metrics])
+            with rows_path.open("a") as out:
+                out.write(json.dumps({"step": key, "vector": name, "draws": len(draws), "costs": costs.tolist(),
+                                      "cpu_s": cpu}) + "\n")
+            done[name] = (costs, cpu)
+        cpu_total += done[name][1]
+    return {name: done[name][0] for name in GAIN_VECTORS}, cpu_total
+
+
+def verdict(candidate: dict, reference: dict) -> dict:
+    """The contract's three checks for one candidate against the reference."""
+    per_vector = {}
+    for name in GAIN_VECTORS:
+        a, b = candidate[name], reference[name]
+        se = float(np.hypot(a.std(ddof=1) / np.sqrt(len(a)), b.std(ddof=1) / np.sqrt(len(b))))
+        gap = float(a.mean() - b.mean())
+        allowed = max(MEAN_TOLERANCE * abs(b.mean()), SE_MULTIPLE * se)
+        per_vector[name] = {"mean": float(a.mean()), "reference": float(b.mean()), "gap": gap, "se": se,
+                            "allowed": allowed, "ok": abs(gap) <= allowed,
+                            "r": float(np.corrcoef(a, b)[0, 1]) if a.std() > 0 and b.std() > 0 else float("nan")}
+    every_a = np.concatenate([candidate[name] for name in GAIN_VECTORS])
+    every_b = np.concatenate([reference[name] for name in GAIN_VECTORS])
+    correlation = float(np.corrcoef(every_a, every_b)[0, 1])
+    rank = [sorted(GAIN_VECTORS, key=lambda name: costs[name].mean()) for costs in (candidate, reference)]
+    means_ok = all(v["ok"] for v in per_vector.values())
+    return {"per_vector": per_vector, "r": correlation, "same_ranking": rank[0] == rank[1], "ranking": rank[0],
+            "holds": means_ok and correlation >= MIN_CORRELATION and rank[0] == rank[1]}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--draws", type=int, default=32, help="held-out draws of `paper` per gain vector")
+    parser.add_argument("--candidate", action="append", default=[], metavar="NAME=FIELD:VALUE,...",
+                        help="a step control to check beside the default, e.g. base-2.5e-4=base_step:2.5e-4")
+    parser.add_argument("--out", default=str(ROOT / "results" / "accuracy_contract.md"))
+    args = parser.parse_args(argv)
+    if args.draws < 3:
+        parser.error(f"--draws: expected an integer >= 3, got {args.draws}")
+    try:
+        candidates = [("default", StepControl())] + [parse_candidate(text) for text in args.candidate]
+    except (ValueError, TypeError) as error:
+        parser.error(str(error))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rows_path = out.with_suffix(".jsonl")
+    source = provenance()
+    draws = scenario_set(make_scenario("paper"), "validation", args.draws)
+    reference, reference_cpu = costs_of(REFERENCE, draws, rows_path)
+    results = []
+    for name, step in candidates:
+        costs, cpu = costs_of(step, draws, rows_path)
+        results.append((name, step, cpu, verdict(costs, reference)))
+    write_report(out, args, results, reference_cpu, source)
+    for name, _, _, check in results:
+        print(f"{name}: contract {'holds' if check['holds'] else 'fails'} (r = {check['r']:.3f})")
+    return 0
+
+
+def write_report(out: Path, args, results: list, reference_cpu: float, source) -> None:
+    command = "python scripts/accuracy_contract.py" + "".join(f" --candidate {c}" for c in args.candidate)
+    if args.draws != 32:
+        command += f" --draws {args.draws}"
+    lines = ["# Accuracy contract of the step control", "",
+             f"Rebuilt by `{command}` (per-pair costs in `{out.with_suffix('.jsonl').name}`; a rerun resumes "
+             f"from them). Commit {source.git_commit} (dirty tree: {source.git_dirty}).", "",
+             f"Reference: {REFERENCE} ({reference_cpu:.0f} CPU s). {args.draws} held-out draws of `paper` per gain "
+             "vector; each J is normalised by its own step control's no-PID run. The contract: every vector's mean "
+             f"J within {MEAN_TOLERANCE:.0%} of the reference's (or {SE_MULTIPLE:g} combined SE, whichever is "
+             f"larger), per-draw r >= {MIN_CORRELATION} over all (vector, draw) pairs, the same ranking of the "
+             "vectors. CPU seconds are process CPU time of the scoring on this machine (a rough cost figure; "
+             "the speed figures are `fj-perf`'s).", "",
+             "| step control | CPU s | contract | r (all pairs) | same ranking |", "|---|---|---|---|---|"]
+    for name, step, cpu, check in results:
+        lines.append(f"| {name}: {step} | {cpu:.0f} | **{'holds' if check['holds'] else 'fails'}** | "
+                     f"{check['r']:.3f} | {check['same_ranking']} |")
+    for name, _, _, check in results:
+        lines += ["", f"## {name}", "", "| gain vector | mean J | reference | gap | allowed | within | r per draw |",
+                  "|---|---|---|---|---|---|---|"]
+        for vector, v in check["per_vector"].items():
+            lines.append(f"| {vector} | {v['mean']:.4f} | {v['reference']:.4f} | {v['gap']:+.4f} | {v['allowed']:.4f} "
+                         f"| {v['ok']} | {v['r']:.3f} |")
+        lines.append(f"\nRanking (best first): {', '.join(check['ranking'])}.")
+    out.write_text("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""scripts/integrator_scan.py and scripts/accuracy_contract.py, run small."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import load_script
+
+
+@pytest.fixture(scope="module")
+def scan():
+    return load_script("integrator_scan")
+
+
+@pytest.fixture(scope="module")
+def contract():
+    return load_script("accuracy_contract")
+
+
+def test_the_scan_counts_every_pair_by_how_it_ended_and_resumes(scan, tmp_path):
+    out = tmp_path / "scan.md"
+    argv = ["--uniform", "2", "--per-joint", "1", "--incumbent-draws", "0", "--draws", "4", "--out", str(out),
+            "--no-progress", "--bench", str(tmp_path)]
+    assert scan.main(argv) == 0
+    rows = [json.loads(line) for line in out.with_suffix(".jsonl").read_text().splitlines()]
+    assert [row["kind"] for row in rows] == ["uniform", "uniform", "per-joint"]
+    assert all(0 <= row["draw"] < 4 for row in rows) and len(rows[2]["gains"]) == 18
+    text = out.read_text()
+    total = sum(int(line.split("|")[-2]) for line in text.splitlines()
+                if line.startswith("| ") and not line.startswith("| how"))
+    assert total == 3 and "**Integrator failures: " in text
+    # A rerun finds every pair done and writes the same rows.
+    before = out.with_suffix(".jsonl").read_text()
+    assert scan.main(argv) == 0 and out.with_suffix(".jsonl").read_text() == before
+
+
+def test_scan_bad_arguments_exit_2_naming_them(scan, capsys):
+    for argv, name in ((["--uniform", "-1"], "--uniform"), (["--draws", "0"], "--draws")):
+        with pytest.raises(SystemExit) as raised:
+            scan.main(argv)
+        assert raised.value.code == 2 and name in capsys.readouterr().err
+
+
+def test_contract_verdict_checks_means_correlation_and_ranking(contract):
+    rng = np.random.default_rng(0)
+    names = list(contract.GAIN_VECTORS)
+    reference = {name: 0.9 + 0.1 * k + 0.02 * rng.standard_normal(32) for k, name in enumerate(names)}
+    close = {name: costs + 0.001 * rng.standard_normal(32) for name, costs in reference.items()}
+    check = contract.verdict(close, reference)
+    assert check["holds"] and check["r"] > 0.99 and check["same_ranking"]
+    shifted = dict(close)
+    shifted[names[0]] = close[names[0]] + 0.05  # beyond 1% and beyond 2 SE of a 32-draw mean
+    assert not contract.verdict(shifted, reference)["holds"]
+    swapped = dict(close)
+    swapped[names[1]], swapped[names[2]] = close[names[2]], close[names[1]]
+    assert not contract.verdict(swapped, reference)["same_ranking"]
+
+
+def test_contract_candidates_parse_and_bad_ones_exit_2(contract, capsys):
+    name, step = contract.parse_candidate("coarse=base_step:2.5e-4,newton_tol:1e-6,max_level:7")
+    assert name == "coarse" and step.base_step == 2.5e-4 and step.newton_tol == 1e-6 and step.max_level == 7
+    for text, message in (("nofields", "NAME=field"), ("x=bogus:1", "'bogus'"), ("x=base_step:3e-4", "multiple")):
+        with pytest.raises(SystemExit) as raised:
+            contract.main(["--candidate", text])
+        assert raised.value.code == 2 and message in capsys.readouterr().err
+    with pytest.raises(SystemExit) as raised:
+        contract.main(["--draws", "2"])
+    assert raised.value.code == 2 and "--draws" in capsys.readouterr().err

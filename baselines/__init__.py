@@ -11,8 +11,9 @@ random         uniform random search                   own (``baselines.random_s
 tpe            tree-structured Parzen estimator        optuna (``baselines.tpe``)
 =============  ======================================  ===========================
 
-The task's fixed reference points (no PID, the paper's gains) and its gain box are
-``fj_gym.task.reference_points``; the Ziegler-Nichols autotune, a one-shot procedure
+The task's gain box and the paper's gains are ``fj_gym.constants``; the fixed reference
+points scored beside every tuner (no PID, the paper's gains) are ``fj_gym.bench.plans.REFERENCES``;
+the Ziegler-Nichols autotune, a one-shot procedure
 on this arm's closed loop, is ``fj_gym.tuning.ziegler_nichols``.
 """
 

@@ -3,9 +3,12 @@
 Tuner modules register themselves with ``@register(name)``. This package does
 not know them: the modules to import are listed in one place, the entry-point
 group ``optimizers.tuners`` of the installed distributions (fj-gym lists
-``optimizers.afsa``, ``optimizers.afsa_adaptive`` and ``baselines`` in its pyproject.toml). ``make`` and
-``available`` import them on first use (``load_builtins``), so
-``import optimizers`` stays cheap and ``optimizers`` never imports ``baselines``.
+``optimizers.afsa``, ``optimizers.afsa_adaptive``, ``baselines`` and
+``baselines.rl.tuner`` in its pyproject.toml). ``make`` and ``available``
+import them on first use (``load_builtins``), so ``import optimizers`` stays
+cheap and ``optimizers`` never imports ``baselines``. Tuners kept out of the
+default list (the bench's plugins: ``fj-bench``'s ``FJ_BENCH_PLUGINS``) are
+modules of the same kind, imported by ``load_modules``.
 """
 
 from __future__ import annotations
@@ -68,6 +71,13 @@ def load_builtins() -> None:
     for module in tuner_modules():
         importlib.import_module(module)
     _builtins_loaded = True
+
+
+def load_modules(modules) -> None:
+    """Import the tuner modules ``modules`` (dotted names), beyond the entry points: each registers
+    its tuners with ``@register``, as an entry point's module does."""
+    for module in modules:
+        importlib.import_module(module)
 
 
 def tuner_modules() -> list[str]:

@@ -76,7 +76,7 @@ def main() -> None:
         print(f"TuningProblem construction on paper: {construction:.2f} s per cell")
     for name in ("quick", "paper"):
         plan = plans.PLANS[name]
-        budget, cells = plan.budgets[0], plans.ESTIMATE_TUNERS * len(plan.seeds)
+        budget, cells = plan.budgets[0], len(plan.tuner_names()) * len(plan.seeds)
         evaluations = cells * budget
         point_s = (plan.validation_size or plans.DEFAULT_VALIDATION_SIZE) * plans.VALIDATION_DRAW_WALL_S
         inside = SECONDS_PER_EVALUATION_REAL * evaluations + point_s * cells * len(plans.checkpoints(budget))

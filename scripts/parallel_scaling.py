@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-GAINS = (10.0, 23.0, 25.0)
+from fj_gym.constants import PAPER_GAINS as GAINS
 
 
 def _episodes(count: int) -> float:

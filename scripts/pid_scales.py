@@ -13,7 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_BLOWUP, DEFAULT_FACTOR, TERMS, derive_pid_scales
+from fj_gym.analysis.pid_scales import DEFAULT_BLOWUP, DEFAULT_FACTOR, TERMS, derive_pid_scales
+from fj_gym.constants import PID_HIGH
 from fj_gym.control.backstepping import ControllerGains
 
 UNITS = ("-", "1/s", "s")
@@ -57,7 +58,7 @@ def main(argv=None) -> int:
         for k in range(3):
             runs = ", ".join(f"{g:.3g}: {r:.2f}{' (div)' if d else ''}" for g, r, d in result.scan[k])
             lines.append(f"- {ref}, {TERMS[k]} [{UNITS[k]}]: {runs}")
-    lines += ["", f"Box edges {BOX_EDGE}; the negative side of each term is unstable much sooner (positive "
+    lines += ["", f"Box edges {tuple(PID_HIGH.tolist())}; the negative side of each term is unstable much sooner (positive "
               "feedback on the torque error), so the box holds stable and unstable regions."]
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -31,13 +31,14 @@ import numpy as np
 from scipy.optimize import minimize
 
 import fj_gym
-from fj_gym.constants import PAPER_GAINS, PID_HIGH, PID_LOW
+from fj_gym.constants import PAPER_GAINS, PID_HIGH, PID_LOW, SWEEP_CLEARANCES_MM
 
 NAMES = ("Kp", "Ki", "Kd")
 SWEEP_POINTS = 11
 PERTURBATIONS = 10
 PERTURBATION_FRACTION = 0.005
-GROUPS = [(c, p) for p in (0.0, 5.0) for c in (0.1, 0.25, 0.5)]
+#: (clearance [mm], payload [kg]) groups: the sweep's clearances with a gap, without and with a payload
+GROUPS = [(c, p) for p in (0.0, 5.0) for c in SWEEP_CLEARANCES_MM if c > 0]
 
 
 def log(message: str) -> None:

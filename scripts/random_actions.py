@@ -16,7 +16,7 @@ import numpy as np
 from tqdm import tqdm
 
 import fj_gym
-from fj_gym.envs.flex_joint_clearance import GAIN_HIGH as HIGH, GAIN_LOW as LOW
+from fj_gym.constants import PID_HIGH as HIGH, PID_LOW as LOW
 
 
 def actions(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -45,6 +45,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fj_gym.constants import PAPER_GAINS
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
@@ -217,8 +219,6 @@ def machine_record(n_envs: int) -> dict:
 
     import numba
 
-    from fj_gym.task.reference_points import PAPER_GAINS
-
     cpu = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -271,7 +271,7 @@ def run_study(args) -> dict:
     def constant(scenarios, seed):
         # the no-PID and paper gains are candidates too: the best constant is never worse in training than either
         tuned = tune_constant(scenarios, "cmaes", args.constant_budget, seed,
-                              also={"no-pid": (0.0, 0.0, 0.0), "paper": (10.0, 23.0, 25.0)})
+                              also={"no-pid": (0.0, 0.0, 0.0), "paper": PAPER_GAINS})
         rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), scenarios, seeds=(seed,),
                                   draws=draws, kind="reference", evaluations=tuned["evaluations"])
         return {"seed": seed, "tuned": tuned, "rows": rows}
@@ -321,7 +321,7 @@ def run_study(args) -> dict:
                 record["per_scenario"].append(cached_unit(
                     units, f"per-scenario-{index}-{tuner}-{seed}", lambda: per_scenario(scenario, tuner, seed)))
     record["paper"] = cached_unit(units, "paper-gains", lambda: evaluate_predictor(
-        ConstantGains((10.0, 23.0, 25.0), "paper-gains"), held_out, draws=draws, kind="reference"))
+        ConstantGains(PAPER_GAINS, "paper-gains"), held_out, draws=draws, kind="reference"))
 
     # the best constant gains of the scheduler's scenario
     record["constants"]["scheduler"] = [cached_unit(units, f"constant-{args.scenario}-{seed}",

@@ -191,10 +191,12 @@ def test_unit_box_adapter_maps_and_tracks_incumbents():
     assert problem.incumbent_at(99)[1] == cost
 
 
-def test_reference_gains_match_baselines():
-    from fj_gym.task.reference_points import PAPER_GAINS
+def test_reference_gains_are_no_pid_and_the_paper_gains():
+    from fj_gym.constants import PAPER_GAINS
 
-    assert plans.PAPER_GAINS == PAPER_GAINS
+    assert list(plans.REFERENCES) == ["no-pid", "paper-gains"]
+    assert list(plans.REFERENCES["no-pid"].gains(3)) == [0.0, 0.0, 0.0]
+    assert list(plans.REFERENCES["paper-gains"].gains(3)) == [10.0, 23.0, 25.0]
     assert list(plans.REFERENCES["paper-gains"].gains(18)) == list(PAPER_GAINS) * 6
 
 

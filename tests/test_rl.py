@@ -315,7 +315,7 @@ def test_fj_bench_validates_the_final_policy_beside_the_incumbent(tmp_path):
 
     row = runner.run_cell(runner.Cell("toy", "tuner", "ppo-tuner", "toy", 0, 20), runner.provenance())
     assert row["error"] is None and row["reported_points"] == ["policy"]
-    problem = plans.SCENARIOS["toy"].make_problem(20, 0)
+    problem = plans.PROBLEM_FACTORIES["toy"].make_problem(20, 0)
     validation = problem.validate(np.array([row["policy_gains"]]))
     assert row["policy_val_cost"] == float(validation.mean[0]) and row["policy_val_se"] == float(validation.se[0])
     RunStore(tmp_path).append(row)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import fj_gym
+from fj_gym.constants import PID_HIGH
 from fj_gym.control.backstepping import ControllerGains, pid_output
 from fj_gym.task.scenario import make_scenario
 from fj_gym.task.scenario_sets import SET_SIZES, ScenarioDistribution, scenario_set
@@ -78,7 +79,7 @@ def test_controller_settings_validate_the_pid_choices():
 
 
 def test_scale_derivation_reproduces_the_default_kappas():
-    from fj_gym.analysis.pid_scales import BOX_EDGE, DEFAULT_BISECTIONS, DEFAULT_FACTOR, derive_pid_scales
+    from fj_gym.analysis.pid_scales import DEFAULT_BISECTIONS, DEFAULT_FACTOR, derive_pid_scales
 
     derived = derive_pid_scales("demand", "paper")
     defaults = ControllerGains()
@@ -88,7 +89,7 @@ def test_scale_derivation_reproduces_the_default_kappas():
     # while κ_P and κ_I reproduce to the defaults' 3 digits.
     steps = np.abs(np.log2(derived.kappa / default_kappa)) * 2 ** DEFAULT_BISECTIONS
     assert np.all(steps <= 1.0 + 0.1), (derived.kappa, default_kappa)
-    for stable, critical, edge, kappa in zip(derived.stable_gain, derived.critical_gain, BOX_EDGE, derived.kappa):
+    for stable, critical, edge, kappa in zip(derived.stable_gain, derived.critical_gain, PID_HIGH, derived.kappa):
         assert stable < critical <= stable * 2 ** (1 / 32) * (1 + 1e-12)
         assert kappa * DEFAULT_FACTOR * edge == pytest.approx(critical)
 

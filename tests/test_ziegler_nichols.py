@@ -1,4 +1,4 @@
-"""Ziegler–Nichols autotune of the torque loop (fj_gym.tuning.ziegler_nichols) and the fixed references.
+"""Ziegler–Nichols autotune of the torque loop (fj_gym.tuning.ziegler_nichols) and the gain box.
 
 The closed-loop tests run the `short` scenario (0.25 s a run once compiled):
 one full default autotune (81 runs, ~25 s) and two small identical ones for
@@ -9,26 +9,14 @@ import numpy as np
 import pytest
 
 import fj_gym.task.episode as episode
+from fj_gym.constants import PID_BOUNDS as BOX
 from fj_gym.control.backstepping import ControllerGains
-from fj_gym.task import reference_points as refs
 from fj_gym.tuning.ziegler_nichols import RULES, _period_ticks, fit_into_box, ziegler_nichols_autotune, zn_gains
 
-BOX = refs.PID_BOUNDS
 
-
-# ---------------------------------------------------------------- references
-def test_references_are_no_pid_and_the_paper_gains():
-    assert [r.name for r in refs.references()] == ["no-pid", "paper"]
-    assert refs.reference("no-pid").pid_gains is None and refs.reference("no-pid").gains_array() is None
-    np.testing.assert_array_equal(refs.reference("paper").gains_array(), [10.0, 23.0, 25.0])
-    with pytest.raises(ValueError, match="unknown reference"):
-        refs.reference("zn")
-
-
+# ---------------------------------------------------------------- the box
 def test_box_is_the_papers():
     np.testing.assert_array_equal(BOX, [[-20, 20], [-30, 30], [-30, 30]])
-    assert refs.PID_BOUNDS_18.shape == (18, 2)
-    np.testing.assert_array_equal(refs.PID_BOUNDS_18[3:6], BOX)
     with pytest.raises(ValueError):
         BOX[0, 0] = 0.0  # read-only
 

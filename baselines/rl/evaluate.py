@@ -27,7 +27,7 @@ import numpy as np
 
 from fj_gym.bench.runner import provenance
 from fj_gym.envs import ENV_ID
-from fj_gym.envs.flex_joint_clearance import GAIN_HIGH, GAIN_LOW
+from fj_gym.constants import PID_HIGH, PID_LOW
 from fj_gym.task.scenario_sets import set_size
 from fj_gym.tuning.problem import unbatch_info
 
@@ -70,7 +70,7 @@ class ConstantGains:
 
     def normalized(self) -> np.ndarray:
         gains = np.asarray(self.gains, dtype=float)
-        low, high = np.tile(GAIN_LOW, gains.size // 3), np.tile(GAIN_HIGH, gains.size // 3)
+        low, high = np.tile(PID_LOW, gains.size // 3), np.tile(PID_HIGH, gains.size // 3)
         return 2.0 * (gains - low) / (high - low) - 1.0
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):

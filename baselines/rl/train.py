@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fj_gym.constants import PAPER_GAINS
 from fj_gym.envs import ENV_ID
 
 ALGORITHMS = ("ppo", "sac", "td3")
@@ -59,8 +60,6 @@ HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: keys of an rl-zoo3 hyperparameter entry that are not algorithm keywords
 ZOO_KEYS = ("env_kwargs", "vec_env_wrapper", "normalize", "n_envs", "n_timesteps", "policy", "noise_type",
             "noise_std", "env_wrapper", "frame_stack", "callback")
-#: the paper's gains, scored beside the policy in every summary
-PAPER_GAINS = (10.0, 23.0, 25.0)
 #: applied gain vectors of the first steps kept in the summary (same seed, same list)
 FIRST_GAINS_KEPT = 32
 

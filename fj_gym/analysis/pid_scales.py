@@ -25,14 +25,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..constants import PID_HIGH
 from ..control.backstepping import ControllerGains
 from ..task.episode import evaluate_many
 from ..task.metrics import DIVERGED_COST
 from ..task.scenario import Scenario, make_scenario
 
 TERMS = ("P", "I", "D")
-#: Positive box edges of Kp, Ki, Kd (the paper's box, SPEC §3.3).
-BOX_EDGE = (20.0, 30.0, 30.0)
 #: First effective gain of each scan: κ_P Kp [-], κ_I Ki [1/s], κ_D Kd [s]; the scan doubles it.
 SCAN_START = (0.05, 1.0, 1e-5)
 SCAN_POINTS = 14
@@ -111,7 +110,8 @@ def derive_pid_scales(reference: str = "demand", scenario: Scenario | str = "pap
             scan[term].append((g, r, d))
             brackets[term][1 if flag else 0] = g
     critical = tuple(float(hi) for _, hi in brackets)
-    kappa = tuple(g / (factor * edge) for g, edge in zip(critical, BOX_EDGE))
+    # the positive box edges of Kp, Ki, Kd (the paper's box, SPEC §3.3)
+    kappa = tuple(g / (factor * edge) for g, edge in zip(critical, PID_HIGH.tolist()))
     return PidScales(reference=reference, scenario=scenario.name, factor=float(factor), blowup=float(blowup),
                      critical_gain=critical, stable_gain=tuple(float(lo) for lo, _ in brackets), kappa=kappa,
                      scan=tuple(tuple(s) for s in scan))

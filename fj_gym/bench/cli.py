@@ -17,7 +17,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from . import plans as registry
+from . import plans
 
 EXIT_USAGE = 2
 
@@ -36,7 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
     commands.add_parser("list", help="registered tuners, scenarios and plans")
     run = commands.add_parser("run", help="run a plan (resumes a partial runs.jsonl in --out)")
-    run.add_argument("plan", nargs="?", default=registry.DEFAULT_PLAN, help=f"plan name (default {registry.DEFAULT_PLAN})")
+    run.add_argument("plan", nargs="?", default=plans.DEFAULT_PLAN, help=f"plan name (default {plans.DEFAULT_PLAN})")
     run.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (replaces the plan's)")
     run.add_argument("--budget", type=int, help="charged evaluations per cell (replaces the plan's budgets)")
     run.add_argument("--tuners", help="comma-separated tuner names (replaces the plan's)")
@@ -102,16 +102,16 @@ def _dask_client(args):
 
 
 def command_list() -> int:
-    tuners = registry.available_tuners()
+    tuners = plans.available_tuners()
     print("tuners:    " + ", ".join(tuners))
-    print("references: " + ", ".join(f"{r.name} ({r.description})" for r in registry.REFERENCES.values()))
+    print("references: " + ", ".join(f"{r.name} ({r.description})" for r in plans.REFERENCES.values()))
     print("scenarios:")
-    for scenario in registry.SCENARIOS.values():
-        print(f"  {scenario.name:16s} {scenario.description}")
+    for factory in plans.PROBLEM_FACTORIES.values():
+        print(f"  {factory.name:24s} {factory.description}")
     print("plans:")
-    for plan in registry.PLANS.values():
-        default = " (default)" if plan.name == registry.DEFAULT_PLAN else ""
-        estimate = registry.estimated_wall_s(plan)
+    for plan in plans.PLANS.values():
+        default = " (default)" if plan.name == plans.DEFAULT_PLAN else ""
+        estimate = plans.estimated_wall_s(plan)
         took = ("" if estimate is None else f" [about {estimate / 60:.0f} min" if estimate < 3600
                 else f" [about {estimate / 3600:.1f} h")
         took += " with 2 workers on 2 cores]" if took else ""
@@ -122,17 +122,17 @@ def command_list() -> int:
 def command_run(args) -> int:
     from . import runner
 
-    if args.plan not in registry.PLANS:
-        raise UsageError(f"unknown plan {args.plan!r}; known: {', '.join(registry.PLANS)}")
-    plan = registry.PLANS[args.plan]
+    if args.plan not in plans.PLANS:
+        raise UsageError(f"unknown plan {args.plan!r}; known: {', '.join(plans.PLANS)}")
+    plan = plans.PLANS[args.plan]
     _positive(args.seeds, "--seeds")
     _positive(args.budget, "--budget")
     _positive(args.workers, "--workers")
     if args.dask_scheduler and args.executor != "dask":
         raise UsageError("--dask-scheduler needs --executor dask")
-    scenarios = _names(args.scenarios, registry.SCENARIOS, "scenarios") if args.scenarios else None
+    scenarios = _names(args.scenarios, plans.PROBLEM_FACTORIES, "scenarios") if args.scenarios else None
     out = _writable_folder(Path(args.out) if args.out else Path("fj-bench-results") / plan.name)
-    known_tuners = registry.available_tuners()  # imports every tuner library: after the cheap checks
+    known_tuners = plans.available_tuners()  # imports every tuner library: after the cheap checks
     tuners = _names(args.tuners, known_tuners, "tuners") if args.tuners else None
     if tuners is None:
         missing = [n for n in plan.tuner_names() if n not in known_tuners]
@@ -141,7 +141,7 @@ def command_run(args) -> int:
     cells = runner.plan_cells(plan, tuners=tuners, scenarios=scenarios,
                               seeds=range(args.seeds) if args.seeds else None,
                               budgets=[args.budget] if args.budget else None,
-                              plugins=registry.plugin_modules())
+                              plugins=plans.plugin_modules())
     client = _dask_client(args) if args.executor == "dask" else None
     try:
         summary = runner.run_plan(cells, out, workers=args.workers, executor=args.executor, dask_client=client,

@@ -31,11 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import PAPER_GAINS
+from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
 
 REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written with, see README.md
 STUDY_FILE = Path("results/problem_study.md")
-CLEARANCES_MM = (0.1, 0.25, 0.5)  # Fig 3 / Fig 10 clearances; 0 mm is the reference
+#: Fig 3 / Fig 10 clearances [mm]: the sweep's nonzero ones; 0 mm is the reference
+CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
 DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the command stays under 10 min
 #: Prey tries per behaviour. The paper does not give it; the MATLAB reference's 100 makes one generation cost
 #: up to ~10,000 evaluations (1,000 did not finish generation 1 here), so a few generations need fewer tries.
@@ -359,7 +360,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     """
     from ..analysis.modal import PAPER_TABLE2_HZ, modal_analysis
     from ..constants import DEMO_POSE
-    from ..task.scenario import make_scenario
+    from ..task.scenario import make_scenario, sweep_scenario_name
 
     started = time.perf_counter()
     out = Path(out)
@@ -374,7 +375,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     def scenario(clearance):
         if quick:
             return make_scenario("short", clearance_mm=clearance)
-        return make_scenario(f"clearance-{clearance:g}")
+        return make_scenario(sweep_scenario_name(clearance))
 
     cases = []
     for pid, tag in ((None, "no PID"), (gains, "tuned PID")):

@@ -1,10 +1,14 @@
-"""Registries of the bench: scenarios (problem factories), reference points and plans.
+"""Registries of the bench: problem factories, reference gains and plans.
 
-A *scenario* is a factory ``make_problem(budget, seed, validation_size=None) -> problem`` with the
-scoring API of `fj_gym.TuningProblem` (``bounds``, ``dim``, ``budget``,
-``evaluations``, ``evaluate``, ``validate``, ``validation_evaluations``,
-``close``). A *plan* names tuners, scenarios, seeds and budgets; its cells are
-their product. Tuners come from ``optimizers.registry``.
+A *problem factory* is ``make_problem(budget, seed, validation_size=None) -> problem``, a
+problem with the scoring API of `fj_gym.TuningProblem` (``bounds``, ``dim``, ``budget``,
+``evaluations``, ``evaluate``, ``validate``, ``validation_evaluations``, ``close``),
+registered under the name a plan's ``scenarios`` use. Every scenario of the task's
+registry (`fj_gym.task.scenario.SCENARIOS`) is a factory under its own name (3-D gains
+shared by the joints) and under ``<name>-per-joint`` (18-D), so a new task scenario
+reaches ``fj-bench`` without an entry here; the analytic ``toy`` factories are the
+bench's own. A *plan* names tuners, scenarios, seeds and budgets; its cells are their
+product. Tuners come from ``optimizers.registry`` (entry points).
 
 Plan times: `estimated_wall_s` from the measured cost of one charged
 evaluation (the mean J over K = 8 training draws) and of one held-out draw in a
@@ -13,27 +17,26 @@ them).
 """
 from __future__ import annotations
 
-import importlib
 import os
-import warnings
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
-from ..constants import PAPER_GAINS
+from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
+from ..task.scenario import DESCRIPTIONS, sweep_scenario_name
 
 
 #: evaluations at which the incumbent is validated for anytime curves (as far as the budget goes)
 CHECKPOINTS = (25, 50, 100, 300, 1000)
 #: environment variable: comma-separated modules imported by every process before a plan
-#: runs (they register extra tuners or scenarios, on Dask workers too)
+#: runs, on Dask workers too: extra tuners (``@optimizers.register``, loaded through
+#: ``optimizers.registry.load_modules``, as the entry points are) or problem factories
+#: (`register_problem_factory`)
 PLUGINS_ENV = "FJ_BENCH_PLUGINS"
 #: tuners offered the gains box itself rather than [0, 1]^d: the paper-settings AFSA's visual (1) and
 #: step (0.1) are in gains units (paper sec. 4), so the unit box would turn them into other settings
 NATIVE_COORDINATE_TUNERS = frozenset({"afsa"})
-#: tuners that other modules register when present; a plan lists them only if registered
-OPTIONAL_TUNER_MODULES = ("optimizers.afsa_adaptive",)
 
 
 #: wall of one charged evaluation of an env scenario (8 training episodes) and of one held-out draw,
@@ -43,28 +46,26 @@ EVALUATION_WALL_S = 2.24
 VALIDATION_DRAW_WALL_S = 0.31
 #: held-out draws of an env scenario when a plan does not say (fj_gym.task.scenario_sets)
 DEFAULT_VALIDATION_SIZE = 128
-#: tuners an estimate counts when a plan runs "every registered tuner" (9 with ppo-tuner)
-ESTIMATE_TUNERS = 9
 
 
-# ---------------------------------------------------------------- scenarios
+# ------------------------------------------------------------ problem factories
 @dataclass(frozen=True)
-class Scenario:
+class ProblemFactory:
     """A named problem factory: ``make_problem(budget, seed, validation_size=None)`` returns a fresh
-    problem scored on that many held-out draws (None: the scenario's default)."""
+    problem scored on that many held-out draws (None: the problem's default)."""
 
     name: str
     make_problem: Callable
     description: str
 
 
-SCENARIOS: dict[str, Scenario] = {}
+PROBLEM_FACTORIES: dict[str, ProblemFactory] = {}
 
 
-def register_scenario(name: str, make_problem: Callable, description: str) -> None:
+def register_problem_factory(name: str, make_problem: Callable, description: str) -> None:
     """Register ``make_problem(budget, seed, validation_size=None)`` under ``name`` (a later registration
     replaces it)."""
-    SCENARIOS[name] = Scenario(name, make_problem, description)
+    PROBLEM_FACTORIES[name] = ProblemFactory(name, make_problem, description)
 
 
 @dataclass(frozen=True)
@@ -96,29 +97,32 @@ class _ToyProblemFactory:
                           **sizes)
 
 
-register_scenario("paper", _EnvProblemFactory("paper"), "the paper's task, 3-D gains shared by the joints")
-register_scenario("paper-per-joint", _EnvProblemFactory("paper", per_joint=True), "the paper's task, 18-D per-joint gains")
-register_scenario("short", _EnvProblemFactory("short"), "a short episode of the paper's task (smoke runs)")
-for _clearance in ("0", "0.1", "0.25", "0.5"):
-    register_scenario(f"clearance-{_clearance}", _EnvProblemFactory(f"clearance-{_clearance}"),
-                      f"the paper's task with {_clearance} mm radial clearance in every joint")
-register_scenario("toy", _ToyProblemFactory(), "analytic noisy sphere on the PID box, 3-D (tests; no simulator)")
-register_scenario("toy-per-joint", _ToyProblemFactory(per_joint=True), "analytic noisy sphere, 18-D (tests)")
-register_scenario("toy-slow", _ToyProblemFactory(seconds_per_evaluation=0.02),
-                  "the toy with 0.02 s of sleep per evaluation (overhead measurement)")
+for _name, _description in DESCRIPTIONS.items():
+    register_problem_factory(_name, _EnvProblemFactory(_name), f"{_description}; 3-D gains shared by the joints")
+    register_problem_factory(f"{_name}-per-joint", _EnvProblemFactory(_name, per_joint=True),
+                             f"{_description}; 18-D per-joint gains")
+register_problem_factory("toy", _ToyProblemFactory(),
+                         "analytic noisy sphere on the PID box, 3-D (tests; no simulator)")
+register_problem_factory("toy-per-joint", _ToyProblemFactory(per_joint=True), "analytic noisy sphere, 18-D (tests)")
+register_problem_factory("toy-slow", _ToyProblemFactory(seconds_per_evaluation=0.02),
+                         "the toy with 0.02 s of sleep per evaluation (overhead measurement)")
 
 
-# ---------------------------------------------------------- reference points
+# ---------------------------------------------------------- reference gains
 @dataclass(frozen=True)
 class ReferenceGains:
-    """A fixed gain setting scored like a tuner's result: ``gains(dim)`` gives the (dim,) vector."""
+    """A fixed gain setting scored like a tuner's result: ``gains(dim)`` gives the (dim,) vector.
+
+    Not a tuner: it costs no search, and every table lists it beside the tuners so each number
+    has the two obvious anchors. ``no-pid`` is the run the cost J is normalised by (SPEC §4),
+    so its J is the untuned baseline."""
 
     name: str
     per_axis: tuple | None  # (Kp, Ki, Kd) tiled over the joints; None = PID loop off
     description: str
 
     def gains(self, dim: int) -> np.ndarray:
-        # Zero gains with the loop on give the no-PID trajectory (fj_gym.task.reference_points).
+        # Zero gains with the loop on give the no-PID trajectory (u_PID = 0).
         if self.per_axis is None:
             return np.zeros(dim)
         return np.tile(np.asarray(self.per_axis, dtype=float), dim // len(self.per_axis))
@@ -135,8 +139,8 @@ REFERENCES: dict[str, ReferenceGains] = {
 class Plan:
     """Tuners x scenarios x seeds x budgets, all at equal budget per cell.
 
-    ``tuners`` None means every registered tuner at run time (``afsa-adaptive``
-    included once its module registers it). ``tuner_settings`` maps a tuner
+    ``tuners`` None means every registered tuner at run time (the entry points and the
+    plugins). ``tuner_settings`` maps a tuner
     name to constructor settings. ``validation_size`` is the number of held-out
     draws that score every cell (None: the scenario's default, 128 for the env
     scenarios); a smaller set is a prefix of the full one, so its scores are the
@@ -180,9 +184,9 @@ register_plan(Plan(
     scenarios=("paper",), seeds=tuple(range(15)), budgets=(25,)))
 register_plan(Plan(
     "clearance-sweep",
-    "Every tuner at 0, 0.1, 0.25 and 0.5 mm clearance, 5 seeds, budget 25.",
-    scenarios=("clearance-0", "clearance-0.1", "clearance-0.25", "clearance-0.5"), seeds=tuple(range(5)),
-    budgets=(25,)))
+    f"Every tuner at {', '.join(f'{c:g}' for c in SWEEP_CLEARANCES_MM[:-1])} and {SWEEP_CLEARANCES_MM[-1]:g} mm "
+    "clearance, 5 seeds, budget 25.",
+    scenarios=tuple(sweep_scenario_name(c) for c in SWEEP_CLEARANCES_MM), seeds=tuple(range(5)), budgets=(25,)))
 register_plan(Plan(
     "per-joint",
     "Every tuner on 18-D per-joint gains (`paper-per-joint`), 5 seeds, budget 100 (checkpoints 25, 50, 100).",
@@ -199,18 +203,10 @@ register_plan(Plan(
 
 # ------------------------------------------------------------------ plugins
 def load_plugins(modules=()) -> None:
-    """Import the optional tuner modules, the modules named in $FJ_BENCH_PLUGINS, and ``modules``."""
-    for module in OPTIONAL_TUNER_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                warnings.warn(f"{module}: {exc}", stacklevel=2)
-            # not written yet: plans simply run without it
-        except Exception as exc:  # noqa: BLE001 - a broken optional tuner must not stop the bench
-            warnings.warn(f"{module} failed to import, its tuner is left out: {exc}", stacklevel=2)
-    for module in (*plugin_modules(), *modules):
-        importlib.import_module(module)
+    """Import the modules named in $FJ_BENCH_PLUGINS, and ``modules``, through the tuner registry."""
+    from optimizers import registry
+
+    registry.load_modules((*plugin_modules(), *modules))
 
 
 def plugin_modules() -> tuple:
@@ -229,10 +225,10 @@ def available_tuners() -> list:
 def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     """Wall time of ``plan`` from `EVALUATION_WALL_S` and `VALIDATION_DRAW_WALL_S` [s]; None for the
     analytic toy scenarios. Counts every checkpoint as validated (an unchanged incumbent is validated
-    once, so this is an upper bound) and `ESTIMATE_TUNERS` when the plan runs every tuner."""
+    once, so this is an upper bound) and every registered tuner when the plan names none."""
     if any(scenario.startswith("toy") for scenario in plan.scenarios):
         return None
-    n_tuners = len(plan.tuners) if plan.tuners is not None else ESTIMATE_TUNERS
+    n_tuners = len(plan.tuner_names())
     draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
     point_s = draws * VALIDATION_DRAW_WALL_S
     per_seed = sum(EVALUATION_WALL_S * budget + point_s * len(checkpoints(budget)) for budget in plan.budgets)

@@ -25,7 +25,7 @@ import numpy as np
 
 from optimizers.points import point_key
 
-from . import plans as registry
+from . import plans
 from .problem_adapter import UnitBoxProblem
 from .storage import RunStore, cell_key, read_runs
 
@@ -85,7 +85,7 @@ def provenance() -> Provenance:
 
 
 # -------------------------------------------------------------------- cells
-def plan_cells(plan: registry.Plan, *, tuners=None, scenarios=None, seeds=None, budgets=None,
+def plan_cells(plan: plans.Plan, *, tuners=None, scenarios=None, seeds=None, budgets=None,
                plugins: tuple = ()) -> list[Cell]:
     """Every cell of ``plan`` (overrides replace the plan's lists), references first.
 
@@ -125,9 +125,9 @@ def run_cell(cell: Cell, source: Provenance) -> dict:
            "seed": cell.seed, "budget": cell.budget, "error": None}
     problem = None
     try:
-        registry.load_plugins(cell.plugins)
+        plans.load_plugins(cell.plugins)
         sizes = {} if cell.validation_size is None else {"validation_size": cell.validation_size}
-        problem = registry.SCENARIOS[cell.scenario].make_problem(max(cell.budget, 1), cell.seed, **sizes)
+        problem = plans.PROBLEM_FACTORIES[cell.scenario].make_problem(max(cell.budget, 1), cell.seed, **sizes)
         if not hasattr(problem, "validate"):
             raise TypeError(f"the problem of scenario {cell.scenario!r} has no validate(): no held-out score")
         if cell.kind == "reference":
@@ -163,7 +163,7 @@ def _validated_fields(validation, index: int) -> dict:
 
 
 def _score_reference(cell: Cell, problem, row: dict) -> None:
-    reference = registry.REFERENCES[cell.tuner]
+    reference = plans.REFERENCES[cell.tuner]
     gains = reference.gains(problem.dim)
     unit = (gains - problem.bounds[:, 0]) / (problem.bounds[:, 1] - problem.bounds[:, 0])
     costs, _ = problem.evaluate(gains[None, :])  # its training-set score, for the overfitting gap
@@ -182,7 +182,7 @@ def _score_reference(cell: Cell, problem, row: dict) -> None:
 def _run_tuner(cell: Cell, problem, row: dict) -> None:
     import optimizers
 
-    native = cell.tuner in registry.NATIVE_COORDINATE_TUNERS
+    native = cell.tuner in plans.NATIVE_COORDINATE_TUNERS
     unit_problem = UnitBoxProblem(problem, native=native)
     row.update(dim=int(problem.dim), coordinates="gains" if native else "unit-box")
     tuner = optimizers.make(cell.tuner, bounds=unit_problem.bounds, seed=cell.seed, budget=cell.budget,
@@ -197,7 +197,7 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
                tuner_wall_s=float(result.wall_s))
     if unit_problem.incumbent_at(unit_problem.charged) is None:
         raise RuntimeError("the tuner evaluated nothing")
-    marks = registry.checkpoints(cell.budget)
+    marks = plans.checkpoints(cell.budget)
     incumbents = [unit_problem.incumbent_at(mark) for mark in marks]
     # Points the tuner reports beside its incumbent (an RL tuner's final policy) are scored alike.
     reported = {name: unit_problem.to_gains(point)[0] for name, point in sorted(tuner.reported_points().items())}

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fj_gym.task.reference_points import PID_BOUNDS
+from fj_gym.constants import N_JOINTS, PID_BOUNDS
 from optimizers.problem import FunctionProblem
 
 #: seed of the held-out draws: fixed, shared by every cell
@@ -54,7 +54,7 @@ class ToyProblem(FunctionProblem):
 
     def __init__(self, budget: int, seed: int = 0, *, per_joint: bool = False, n_train: int = 4,
                  n_validation: int = 8, seconds_per_evaluation: float = 0.0):
-        bounds = np.tile(PID_BOUNDS, (6, 1)) if per_joint else np.array(PID_BOUNDS)
+        bounds = np.tile(PID_BOUNDS, (N_JOINTS, 1)) if per_joint else np.array(PID_BOUNDS)
         super().__init__(self._train_cost, bounds, budget)
         self.seconds_per_evaluation = float(seconds_per_evaluation)
         dim = bounds.shape[0]

@@ -12,13 +12,13 @@ import numba
 import numpy as np
 
 from ..envs import ENV_ID
-from ..envs.flex_joint_clearance import GAIN_HIGH, GAIN_LOW
+from ..constants import PID_HIGH, PID_LOW
 
 
 def population(size: int, seed: int = 0) -> np.ndarray:
     """Gain vectors drawn uniformly in the paper's box (float32, as the action space)."""
     rng = np.random.default_rng(seed)
-    return rng.uniform(GAIN_LOW, GAIN_HIGH, size=(size, 3)).astype(np.float32)
+    return rng.uniform(PID_LOW, PID_HIGH, size=(size, 3)).astype(np.float32)
 
 
 def vector_figures(size: int = 50, scenario: str = "paper", seed: int = 0) -> dict:

@@ -7,10 +7,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..task.metrics import EpisodeMetrics
 from .options import LIMITS
-
-N_JOINTS = 6
 
 # (name, low, high) of the scenario descriptor, in observation order.
 DESCRIPTOR = (

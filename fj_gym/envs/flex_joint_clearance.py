@@ -5,6 +5,7 @@ import numpy as np
 import gymnasium as gym
 from gymnasium import spaces
 
+from ..constants import N_JOINTS, PID_HIGH, PID_LOW
 from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
 from ..task.cache import LRUCache
 from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
@@ -15,9 +16,6 @@ from . import features
 from .options import apply_options, check_derived, check_options, numeric_array, resolve_scenario
 from .render import draw, to_rgb
 
-#: The paper's search box for [Kp, Ki, Kd] (SPEC §3.3).
-GAIN_LOW = np.array([-20.0, -30.0, -30.0])
-GAIN_HIGH = np.array([20.0, 30.0, 30.0])
 MODES = ("tuning", "scheduling")
 DEFAULT_SEGMENT_S = 0.05
 #: Scenario sets an env keeps built, one per (reset options, randomize ranges): the options of a
@@ -205,9 +203,10 @@ class FlexJointClearanceEnv(gym.Env):
                                         "randomize": randomize}, self._base)
         # Cross-field checks of the defaults and whole randomize ranges now, not at some reset.
         check_derived(self._base, self._defaults)
-        self.gain_dim = 18 if self.per_joint else 3
-        self.gain_low = np.tile(GAIN_LOW, 6 if self.per_joint else 1)
-        self.gain_high = np.tile(GAIN_HIGH, 6 if self.per_joint else 1)
+        self.gain_dim = 3 * N_JOINTS if self.per_joint else 3
+        # the paper's box (fj_gym.constants), per joint tiled over the joints; copies, writable
+        self.gain_low = np.tile(PID_LOW, N_JOINTS if self.per_joint else 1)
+        self.gain_high = np.tile(PID_HIGH, N_JOINTS if self.per_joint else 1)
         if self.normalize_actions:
             self.action_space = spaces.Box(-1.0, 1.0, shape=(self.gain_dim,), dtype=np.float32)
         else:

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from .inertia import inertia_violations
 
-N_JOINTS = 6
 CONTACT_LAWS = ("lankarani-nikravesh", "flores")
 
 def checked_number(value, name: str) -> float:

@@ -54,9 +54,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import N_JOINTS, SWEEP_CLEARANCES_MM
 from .cache import LRUCache
 
-N_JOINTS = 6
 _ZERO3 = np.zeros(3)
 
 # Default task (SPEC §3.1). Joint periods are distinct, so the joint motions
@@ -464,23 +464,32 @@ def reversal_report(scenario: Scenario, ref: Reference | None = None, hysteresis
 
 
 # ----------------------------------------------------------------- registry
-SWEEP_CLEARANCES_MM = (0.0, 0.1, 0.25, 0.5)
+def sweep_scenario_name(clearance_mm: float) -> str:
+    """Name of the clearance-sweep scenario with ``clearance_mm`` [mm] in every joint: 'clearance-0.25'."""
+    return f"clearance-{clearance_mm:g}"
 
 
-def _registry() -> dict[str, Scenario]:
+def _registry() -> dict[str, tuple[Scenario, str]]:
+    """Every built-in scenario with a one-line description, in registry order: the one place a
+    scenario is added (fj-bench derives a shared-gains and a per-joint problem from each)."""
     paper = Scenario(name="paper")
-    scenarios = {"paper": paper}
+    entries = {"paper": (paper, "the paper's task (0.25 mm in every joint, impact at 3 s of 5 s)")}
     for c in SWEEP_CLEARANCES_MM:
-        name = f"clearance-{c:g}"
-        scenarios[name] = paper.replace(name=name, clearance_mm=c)
-    scenarios["short"] = paper.replace(name="short", duration_s=1.0, impact_time_s=0.5, ramp_s=0.4)
-    return scenarios
+        name = sweep_scenario_name(c)
+        entries[name] = (paper.replace(name=name, clearance_mm=c),
+                         f"the paper's task with {c:g} mm radial clearance in every joint")
+    entries["short"] = (paper.replace(name="short", duration_s=1.0, impact_time_s=0.5, ramp_s=0.4),
+                        "a short episode of the paper's task (1 s, impact at 0.5 s; tests, smoke runs)")
+    return entries
 
 
-SCENARIOS: dict[str, Scenario] = _registry()
+_ENTRIES = _registry()
+SCENARIOS: dict[str, Scenario] = {name: scenario for name, (scenario, _) in _ENTRIES.items()}
 """Built-in scenarios: `paper` (c = 0.25 mm in every joint, impact at 3 s of 5 s), the clearance
 sweep `clearance-0` (ideal joints), `clearance-0.1`, `clearance-0.25`, `clearance-0.5` (same task),
 and `short` (1 s, impact at 0.5 s, ramp 0.4 s) for tests."""
+DESCRIPTIONS: dict[str, str] = {name: description for name, (_, description) in _ENTRIES.items()}
+"""One line per built-in scenario, by name (`fj-bench list` prints them)."""
 
 
 def make_scenario(name: str = "paper", **overrides) -> Scenario:
@@ -536,6 +545,7 @@ def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Sc
     return scenario.replace(name=name, **changes)
 
 
-__all__ = ["Scenario", "Reference", "SCENARIOS", "SWEEP_CLEARANCES_MM", "RANDOMIZABLE", "make_scenario",
+__all__ = ["Scenario", "Reference", "SCENARIOS", "DESCRIPTIONS", "SWEEP_CLEARANCES_MM", "RANDOMIZABLE",
+           "make_scenario", "sweep_scenario_name",
            "reference", "desired_state", "inverse_dynamics", "journal_loads", "sign_changes", "reversal_report",
            "randomized"]

@@ -102,9 +102,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from optimizers.validation import as_bounds, one_of, positive_float, positive_int
 
-from ..task.reference_points import PID_BOUNDS
-
-N_JOINTS = 6
+from ..constants import N_JOINTS, PID_BOUNDS
 
 #: Ziegler & Nichols (1942): rule -> (Kp / K_u, T_i / T_u or None, T_d / T_u or None)
 RULES = {

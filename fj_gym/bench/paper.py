@@ -36,7 +36,7 @@ from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
 REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written with, see README.md
 STUDY_FILE = Path("results/problem_study.md")
 #: Fig 3 / Fig 10 clearances [mm]: the sweep's nonzero ones; 0 mm is the reference
-CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
+FIGURE_CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
 DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the command stays under 10 min
 #: Prey tries per behaviour. The paper does not give it; the MATLAB reference's 100 makes one generation cost
 #: up to ~10,000 evaluations (1,000 did not finish generation 1 here), so a few generations need fewer tries.
@@ -379,13 +379,13 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 
     cases = []
     for pid, tag in ((None, "no PID"), (gains, "tuned PID")):
-        for clearance in (0.0, *CLEARANCES_MM):
+        for clearance in (0.0, *FIGURE_CLEARANCES_MM):
             cases.append((f"c = {clearance:g} mm, {tag}", scenario(clearance), pid))
     log(f"fj-bench paper: simulating {len(cases)} closed-loop runs of `{base_name}` ...")
     runs = run_recorded(cases)
-    n = 1 + len(CLEARANCES_MM)
-    untuned = dict(zip((0.0, *CLEARANCES_MM), runs[:n]))
-    tuned = dict(zip((0.0, *CLEARANCES_MM), runs[n:]))
+    n = 1 + len(FIGURE_CLEARANCES_MM)
+    untuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[:n]))
+    tuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[n:]))
     diverged = [r.label for r in runs if r.trajectory.diverged]
     sim_wall = time.perf_counter() - started
     log(f"fj-bench paper: runs done in {sim_wall:.0f} s" + (f"; diverged: {diverged}" if diverged else ""))
@@ -393,18 +393,18 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 
     # Fig 3 and Fig 10: tool deviation from the clearance-free run of the same controller.
     path = out / "fig3_deviation_before_control.png"
-    before = plot_deviation(path, {c: untuned[c] for c in CLEARANCES_MM}, untuned[0.0],
+    before = plot_deviation(path, {c: untuned[c] for c in FIGURE_CLEARANCES_MM}, untuned[0.0],
                             f"Fig 3: tool deviation from the clearance-free run, backstepping alone (no PID), "
                             f"`{base_name}`", command)
     files.append(path)
     path = out / "fig10_deviation_after_control.png"
-    after = plot_deviation(path, {c: tuned[c] for c in CLEARANCES_MM}, tuned[0.0],
+    after = plot_deviation(path, {c: tuned[c] for c in FIGURE_CLEARANCES_MM}, tuned[0.0],
                            f"Fig 10: tool deviation from the c = 0 run, tuned PID {_fmt(gains)} + "
                            f"backstepping", command)
     files.append(path)
     window_peaks = {}
     for name, group in (("no PID", untuned), ("tuned PID", tuned)):
-        for c in CLEARANCES_MM:
+        for c in FIGURE_CLEARANCES_MM:
             dev = deviation_mm(group[c], group[0.0])
             mask = post_impact(group[c].trajectory, group[c].scenario)[:dev.shape[0]]
             window_peaks[(name, c)] = (np.abs(dev).max(axis=0), np.abs(dev[mask]).max(axis=0),
@@ -543,17 +543,17 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "| clearance [mm] | no PID: x, y, z | tuned PID: x, y, z | RMS ‖dev‖ no PID → PID [mm] |",
         "|---|---|---|---|",
     ]
-    for c in CLEARANCES_MM:
+    for c in FIGURE_CLEARANCES_MM:
         w0, l0, r0, _ = before[("no PID", c)]
         w1, l1, r1, _ = before[("tuned PID", c)]
         lines.append(f"| {c:g} | {_fmt(w0, 3)} / {_fmt(l0, 3)} | {_fmt(w1, 3)} / {_fmt(l1, 3)} "
                      f"| {r0:.4f} → {r1:.4f} |")
-    rms_before = [before[("no PID", c)][2] for c in CLEARANCES_MM]
-    rms_change = [100.0 * (before[("tuned PID", c)][2] / before[("no PID", c)][2] - 1.0) for c in CLEARANCES_MM]
-    peak_per_clearance = [before[("no PID", c)][0].max() / c for c in CLEARANCES_MM]
-    z_offset_per_clearance = [before[("no PID", c)][3][2] / c for c in CLEARANCES_MM]
+    rms_before = [before[("no PID", c)][2] for c in FIGURE_CLEARANCES_MM]
+    rms_change = [100.0 * (before[("tuned PID", c)][2] / before[("no PID", c)][2] - 1.0) for c in FIGURE_CLEARANCES_MM]
+    peak_per_clearance = [before[("no PID", c)][0].max() / c for c in FIGURE_CLEARANCES_MM]
+    z_offset_per_clearance = [before[("no PID", c)][3][2] / c for c in FIGURE_CLEARANCES_MM]
     grows = all(a <= b for a, b in zip(rms_before, rms_before[1:]))
-    clearances = ", ".join(f"{c:g}" for c in CLEARANCES_MM)
+    clearances = ", ".join(f"{c:g}" for c in FIGURE_CLEARANCES_MM)
     lines += [
         "",
         f"- Paper (Fig 3): the larger the clearance, the larger the displacement. This model: the RMS deviation "

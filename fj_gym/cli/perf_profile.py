@@ -6,6 +6,7 @@ import time
 import numpy as np
 from numba import njit
 
+from ..constants import N_JOINTS, PAPER_GAINS
 from ..control.backstepping import controller_step
 from ..dynamics.arm_system import drive_links
 from ..integrators.genalpha import WORK_SOLVE, factor_newton, make_newton_cache, solve_newton
@@ -94,7 +95,7 @@ def controller_microseconds(repeats: int = 5000) -> float:
     ref = reference(scenario)
     nominal = make_nominal_model(scenario.nominal_arm())
     gains = ControllerGains().array()
-    pid = np.tile(np.array([10.0, 23.0, 25.0]), (6, 1))
+    pid = np.tile(np.array(PAPER_GAINS), (N_JOINTS, 1))
     k = len(ref.t) // 3
     args = (nominal, gains, pid, initial_controller_state(), 1e-3, ref.x_d[k] + 1e-3, ref.xd_dot[k], np.ones(6),
             ref.tau_pre[k] * 0.99, ref.x_d[k], ref.xd_dot[k], ref.xd_ddot[k], ref.tau_pre[k], True)

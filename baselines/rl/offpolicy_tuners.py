@@ -2,7 +2,7 @@
 
 They are not in the default registry, so the built-in `fj-bench` plans do not grow by two slow
 tuners; add them to a run with `FJ_BENCH_PLUGINS=baselines.rl.offpolicy_tuners fj-bench ...`
-or `fj-bench --plugin` (docs/bench.md).
+(docs/bench.md), which imports this module through `optimizers.registry.load_modules`.
 """
 from __future__ import annotations
 

@@ -2,8 +2,9 @@
 
 ``minimize`` is the contract other tools call; ``minimize_problem`` is the loop
 itself and works with any problem object that has ``bounds``, ``dim``,
-``budget``, ``evaluations`` and ``evaluate(X) -> (costs, infos)`` (the env
-wrapper will be one).
+``budget``, ``evaluations`` and ``evaluate(X) -> (costs, infos)``:
+``FunctionProblem`` here, ``fj_gym.TuningProblem`` (the env's tuning problem) and
+the bench's ``UnitBoxProblem`` are.
 """
 
 from __future__ import annotations

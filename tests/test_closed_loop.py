@@ -107,6 +107,16 @@ def test_fj_sim_json_contract(capsys):
     assert np.isfinite(result["cost"]) and result["diverged"] is False
 
 
+def test_fj_sim_says_what_untuned_scores(capsys):
+    """The text line's "(1 = untuned)" is what the untuned run scores (J is normalised by it)."""
+    from fj_gym.cli.sim import main
+
+    assert main(["--scenario", "short", "--no-pid"]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    claimed = float(line.split("(")[1].split(" = untuned")[0])
+    assert f"cost J = {claimed:.4f} ({claimed:g} = untuned)" in line, line
+
+
 def test_every_controller_setting_has_a_named_place_in_the_compiled_array():
     from dataclasses import fields
 

@@ -18,6 +18,7 @@ import numpy as np
 from ..analysis.modal import modal_table
 from ..constants import DEMO_IMPACT, DEMO_POSE, DEMO_VOLTAGE_STEP, N_JOINTS, PAPER_GAINS
 from ..presets import paper_arm
+from ..task.metrics import UNTUNED_COST_DEFAULT
 from ..sim import seated_state, simulate_open_loop
 from . import perf
 from .args import OneLineArgumentParser, finite_positive
@@ -124,7 +125,7 @@ def _closed_loop_task() -> None:
         _, reward, _, _, info = env.step(gains)
         print(f"  {label:<26} J = {-reward:.3f}  ripple [N·m] {np.round(info['ripple_Nm'], 2).tolist()}  "
               f"diverged {info['diverged']}")
-    print("  (J = 7 is untuned by construction; zero gains equal no PID)\n")
+    print(f"  (J = {UNTUNED_COST_DEFAULT:g} is untuned by construction; zero gains equal no PID)\n")
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ..constants import PAPER_GAINS
+from ..task.metrics import UNTUNED_COST_DEFAULT
 
 
 def _parse_gains(text: str) -> np.ndarray:
@@ -130,7 +131,7 @@ def main(argv=None) -> int:
         print(json.dumps(result, allow_nan=False))
         return 0
     print(f"scenario {scenario.name}, gains {result['gains']}: cost J = {metrics.cost:.4f} "
-          f"(7 = untuned), diverged = {metrics.diverged}")
+          f"({UNTUNED_COST_DEFAULT:g} = untuned), diverged = {metrics.diverged}")
     print(f"  ripple [N·m]   {np.round(metrics.ripple_Nm, 4).tolist()}")
     print(f"  settling [s]   {np.round(metrics.settling_s, 3).tolist()}  never settled {metrics.never_settled.tolist()}")
     print(f"  tracking max [rad] {np.round(metrics.tracking_max_rad, 5).tolist()}")

@@ -107,7 +107,7 @@ class NormalizedPolicy:
 
         from stable_baselines3.common.vec_env import VecNormalize
 
-        from .train import algorithm_class
+        from .algorithms import algorithm_class
 
         run_dir = Path(run_dir)
         if algo is None:

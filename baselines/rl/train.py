@@ -54,7 +54,8 @@ import numpy as np
 from fj_gym.constants import PAPER_GAINS
 from fj_gym.envs import ENV_ID
 
-ALGORITHMS = ("ppo", "sac", "td3")
+from .algorithms import ALGORITHMS, UsageError, algorithm_class
+
 MODES = ("tuning", "scheduling")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: keys of an rl-zoo3 hyperparameter entry that are not algorithm keywords
@@ -62,19 +63,6 @@ ZOO_KEYS = ("env_kwargs", "vec_env_wrapper", "normalize", "n_envs", "n_timesteps
             "noise_std", "env_wrapper", "frame_stack", "callback")
 #: applied gain vectors of the first steps kept in the summary (same seed, same list)
 FIRST_GAINS_KEPT = 32
-
-
-class UsageError(ValueError):
-    """Bad command-line or configuration input: one line on stderr, exit status 2."""
-
-
-def algorithm_class(algo: str):
-    """The SB3 class of `algo` ("ppo", "sac", "td3"), imported now."""
-    if algo not in ALGORITHMS:
-        raise UsageError(f"algo: expected one of {ALGORITHMS}, got {algo!r}")
-    import stable_baselines3
-
-    return getattr(stable_baselines3, algo.upper())
 
 
 def hyperparams_key(mode: str) -> str:

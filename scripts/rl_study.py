@@ -45,10 +45,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fj_gym.constants import PAPER_GAINS
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from fj_gym.constants import PAPER_GAINS  # noqa: E402 - after the checkout is on the path
 
 #: the fj-bench folder with `ppo-tuner` beside the other tuners
 DEFAULT_BENCH = ROOT / "results" / "bench" / "paper"

@@ -35,7 +35,7 @@ import numpy as np
 
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
-from optimizers.validation import positive_float, positive_int
+from optimizers.checks import positive_float, positive_int
 
 from .optional import require
 

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from optimizers.registry import register
-from optimizers.validation import float_in, one_of, positive_int
+from optimizers.checks import float_in, one_of, positive_int
 
 from .scipy_tuner import RestartingScipyTuner
 

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import Bounds, minimize
 
 from optimizers.registry import register
-from optimizers.validation import positive_float
+from optimizers.checks import positive_float
 
 from .scipy_tuner import RestartingScipyTuner
 

@@ -93,7 +93,7 @@ from . import afsa_behaviours as fish
 from .interfaces import AskTellTuner
 from .points import point_key
 from .registry import register
-from .validation import one_of, positive_float, positive_int
+from .checks import one_of, positive_float, positive_int
 
 SCALES = ("absolute", "box")
 SCHEDULES = ("batched", "sequential")

@@ -86,7 +86,7 @@ import numpy as np
 from . import afsa_behaviours as fish
 from .afsa import ArtificialFishSwarm
 from .registry import register
-from .validation import as_bounds, float_in, positive_float, positive_int
+from .checks import as_bounds, float_in, positive_float, positive_int
 
 #: smallest initial visual (unit-cube lengths)
 VISUAL_FLOOR = 1e-6

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .points import BestSoFar, point_keys
-from .validation import as_batch, as_bounds, as_budget, as_seed, sanitize_costs
+from .checks import as_batch, as_bounds, as_budget, as_seed, sanitize_costs
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from typing import Callable
 import numpy as np
 
 from .points import BestSoFar, point_keys
-from .validation import as_batch, as_bounds, as_budget, as_points_in_box, sanitize_costs
+from .checks import as_batch, as_bounds, as_budget, as_points_in_box, sanitize_costs
 
 
 class BudgetExceededError(RuntimeError):

@@ -8,7 +8,7 @@ from numba import typeof
 
 from fj_gym.sim.closed_loop import run_episodes, trajectory
 from fj_gym.task import episode as episode_module
-from fj_gym.task.episode import DEFAULT_GAINS, DEFAULT_STEP, start_episode
+from fj_gym.task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, start_episode
 from fj_gym.task.scenario import make_scenario
 
 
@@ -36,7 +36,7 @@ def scenario():
 def test_copies_share_no_writable_memory_and_keep_numba_types(scenario):
     first = start_episode(scenario)
     second = start_episode(scenario)
-    fresh = episode_module._new_episode(scenario, DEFAULT_GAINS, DEFAULT_STEP, None)
+    fresh = episode_module._new_episode(scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, None)
     pairs = list(zip(_episode_arrays(first), _episode_arrays(second), _episode_arrays(fresh)))
     assert len(pairs) > 100
     for (path, a), (_, b), (_, c) in pairs:
@@ -47,14 +47,14 @@ def test_copies_share_no_writable_memory_and_keep_numba_types(scenario):
 
 
 def test_a_started_episode_runs_bitwise_like_a_fresh_build_and_leaves_the_template_alone(scenario):
-    key = (scenario, DEFAULT_GAINS, DEFAULT_STEP, ())
+    key = (scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, ())
     start_episode(scenario)
     template = episode_module._EPISODE_TEMPLATES.get(key)
     assert template is not None
     before = [(path, array.copy()) for path, array in _episode_arrays(template)]
     pid = np.tile([10.0, 23.0, 25.0], (2, 6, 1))
     copied = start_episode(scenario)
-    fresh = episode_module._new_episode(scenario, DEFAULT_GAINS, DEFAULT_STEP, None)
+    fresh = episode_module._new_episode(scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, None)
     run_episodes([copied, fresh], pid, np.ones(2, dtype=bool))
     a, b = trajectory(copied), trajectory(fresh)
     assert a.steps == b.steps > 0

@@ -36,7 +36,7 @@ import numpy as np
 
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
-from optimizers.validation import positive_int
+from optimizers.checks import positive_int
 
 #: per-algorithm defaults for budgets of tens to a few thousand evaluations (batch = n_envs points)
 DEFAULT_HYPERPARAMS = {

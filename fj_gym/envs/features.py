@@ -96,6 +96,18 @@ def segment_statistics(error, tracking_error, rms_baseline, ripple_baseline):
     return clean(rms_ratio), clean(peak_ratio), _log10(np.where(np.isfinite(track), track, np.nan), LOG_TRACKING), rms
 
 
+def segment_stats(rms_ratio, peak_ratio, log_tracking) -> np.ndarray:
+    """The SEGMENT_STATS block of a scheduling observation (3 N_JOINTS,), in its order."""
+    return np.concatenate([rms_ratio, peak_ratio, log_tracking])
+
+
+def stats_before_any_segment() -> np.ndarray:
+    """SEGMENT_STATS at reset: an empty segment's (ratios 0, tracking at its lower bound)."""
+    empty = np.zeros((0, N_JOINTS))
+    rms_ratio, peak_ratio, log_tracking, _ = segment_statistics(empty, empty, None, None)
+    return segment_stats(rms_ratio, peak_ratio, log_tracking)
+
+
 def segment_cost(rms, rms_baseline, segment_s: float, duration_s: float, weights) -> float:
     """c_k = (w_A / W) (T_seg / T) mean_j RMS_k(e_τ,j) / RMS⁰_j: J's ripple term spread over the segments.
 

@@ -8,7 +8,7 @@ from gymnasium import spaces
 from ..constants import N_JOINTS, PID_HIGH, PID_LOW
 from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
 from ..task.cache import LRUCache
-from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
+from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
 from ..task.metrics import CostWeights, EpisodeMetrics
 from ..task.scenario_sets import check_set_name, scenario_set
 from ..task.scenario_sets import set_size as set_size_of
@@ -222,18 +222,18 @@ class FlexJointClearanceEnv(gym.Env):
         self._episode = None
         self._traj = None
         self._done = True
-        self._gains = np.zeros(self.gain_dim)
+        self._pid_gains = np.zeros(self.gain_dim)
         self._pending = None
         self._figure = None
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         scenario = self.begin_reset(seed, options)
-        return self.finish_reset(prepare_baselines([scenario], DEFAULT_GAINS, DEFAULT_STEP)[0])
+        return self.finish_reset(prepare_baselines([scenario], DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)[0])
 
     def step(self, action):
-        gains, clipped = self.check_action(action)
-        episode, pid, tick_end = self.begin_step(gains, clipped)
+        pid_gains, clipped = self.check_action(action)
+        episode, pid, tick_end = self.begin_step(pid_gains, clipped)
         run_episodes([episode], pid[None], [True], tick_end)
         return self.finish_step()
 
@@ -270,7 +270,7 @@ class FlexJointClearanceEnv(gym.Env):
 
     # ------------------------------------------------------- action handling
     def check_action(self, action) -> tuple[np.ndarray, bool]:
-        """(gains in the box (gain_dim,) [-], clipped?) from an action; ValueError on bad input."""
+        """(PID gains in the box (gain_dim,), clipped?) from an action; ValueError on bad input."""
         array = numeric_array(action, "action", (self.gain_dim,))
         if not np.all(np.isfinite(array)):
             raise ValueError(f"action must be finite, got {array.tolist()}")
@@ -337,13 +337,11 @@ class FlexJointClearanceEnv(gym.Env):
         self._baseline = baseline
         self._traj = None
         self._done = False
-        self._gains = np.zeros(self.gain_dim)
+        self._pid_gains = np.zeros(self.gain_dim)
         self._cost_so_far = 0.0  # scheduling: the costs paid so far this episode
         if self.mode == "scheduling":
-            self._episode = start_episode(self.scenario, DEFAULT_GAINS, DEFAULT_STEP)
-            stats = np.zeros(18)
-            stats[12:] = features.LOG_TRACKING[0]
-            observation = self._observation(stats, np.zeros(self.gain_dim), 0.0)
+            self._episode = start_episode(self.scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)
+            observation = self._observation(features.stats_before_any_segment(), np.zeros(self.gain_dim), 0.0)
         else:
             self._episode = None
             observation = self._observation(self._baseline_response())
@@ -351,8 +349,9 @@ class FlexJointClearanceEnv(gym.Env):
                 "baseline_ripple_Nm": np.full(6, np.inf) if baseline is None else baseline.ripple_Nm.copy()}
         return observation, info
 
-    def begin_step(self, gains, clipped):
-        """First half of `step`, on gains from `check_action`.
+    def begin_step(self, pid_gains, clipped):
+        """First half of `step`, on the PID gains from `check_action` (the controller's own gains
+        are the default `ControllerGains`).
 
         Returns (episode, PID matrix (6, 3), tick_end) for `run_episodes`.
         """
@@ -360,10 +359,10 @@ class FlexJointClearanceEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._done:
             raise RuntimeError("the episode has ended; call reset() before step()")
-        self._gains = gains
-        pid = pid_gain_matrix(gains)
+        self._pid_gains = pid_gains
+        pid = pid_gain_matrix(pid_gains)
         if self.mode == "tuning":
-            self._episode = start_episode(self.scenario, DEFAULT_GAINS, DEFAULT_STEP)
+            self._episode = start_episode(self.scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)
             tick_end = self._episode.n_ticks + 1
         else:
             tick_end = self._episode.tick + self.segment_ticks
@@ -392,7 +391,7 @@ class FlexJointClearanceEnv(gym.Env):
         self._episode = None
         self._traj = traj if self.render_mode is not None else None
         info = metrics_info(metrics)
-        info.update(gains=self._gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
+        info.update(gains=self._pid_gains.copy(), action_clipped=clipped, scenario=self.scenario.name)
         return self._observation(self._response(metrics)), -float(metrics.cost), True, False, info
 
     def _finish_segment(self, first_row, clipped):
@@ -403,8 +402,8 @@ class FlexJointClearanceEnv(gym.Env):
         error = state.out_tau[rows] - state.tau_pre[ticks]
         tracking = state.out_q[rows] - state.xd[ticks]
         baseline = self._baseline
-        rms0 = baseline.rms_Nm if baseline is not None else np.ones(6)
-        ripple0 = baseline.ripple_Nm if baseline is not None else np.ones(6)
+        rms0 = baseline.rms_Nm if baseline is not None else np.ones(N_JOINTS)
+        ripple0 = baseline.ripple_Nm if baseline is not None else np.ones(N_JOINTS)
         rms_ratio, peak_ratio, log_tracking, rms = features.segment_statistics(error, tracking, rms0, ripple0)
         # The last segment runs the final sample n_ticks too (tick ends at n_ticks + 1): time stays <= T.
         elapsed = min(episode.tick, episode.n_ticks) * scenario.control_period_s
@@ -427,15 +426,15 @@ class FlexJointClearanceEnv(gym.Env):
         elif baseline is None:
             reason = "the no-PID baseline of this scenario and controller diverged"
         info = {"segment_cost": cost, "segment_rms_Nm": np.where(np.isfinite(rms), rms, np.inf),
-                "time_s": float(elapsed), "gains": self._gains.copy(), "action_clipped": clipped,
+                "time_s": float(elapsed), "gains": self._pid_gains.copy(), "action_clipped": clipped,
                 "diverged": bool(diverged), "diverged_reason": reason, "scenario": scenario.name}
         if terminated:
             self._done = True
             info["episode_metrics"] = metrics_info(metrics)
             self._episode = None
             self._traj = traj if self.render_mode is not None else None
-        stats = np.concatenate([rms_ratio, peak_ratio, log_tracking])
-        observation = self._observation(stats, self.normalized(self._gains), elapsed / scenario.duration_s)
+        stats = features.segment_stats(rms_ratio, peak_ratio, log_tracking)
+        observation = self._observation(stats, self.normalized(self._pid_gains), elapsed / scenario.duration_s)
         return observation, -cost, bool(terminated), False, info
 
     def _baseline_response(self) -> np.ndarray:
@@ -466,7 +465,7 @@ class FlexJointClearanceEnv(gym.Env):
             draw(figure, layout.chain, layout.tool_point, [], np.zeros((0, 6)), np.zeros((0, 6)), scenario.q0,
                  "no run yet")
             return
-        title = f"{scenario.name}: gains {np.round(self._gains, 2).tolist()}"
+        title = f"{scenario.name}: gains {np.round(self._pid_gains, 2).tolist()}"
         draw(figure, layout.chain, layout.tool_point, traj.t, traj.spring_torque, traj.tau_pre, traj.q[-1], title)
 
 

@@ -21,7 +21,8 @@ from .cache import LRUCache
 from .metrics import CostWeights, EpisodeMetrics, electrical_energy, envelope_settling_time, torque_ripple
 from .scenario import Scenario, reference
 
-DEFAULT_GAINS = ControllerGains()
+#: the backstepping controller's gains (the PID loop's are the `pid_gains` arguments)
+DEFAULT_CONTROLLER_GAINS = ControllerGains()
 DEFAULT_STEP = StepControl()
 BASELINE_CACHE_SIZE = 512  # a tuning problem's 8 + 128 draws, several problems at once
 EPISODE_TEMPLATE_CACHE_SIZE = 16  # each holds a whole episode's output buffers (~2.5 MB for `paper`)
@@ -49,7 +50,7 @@ _BASELINES = LRUCache(BASELINE_CACHE_SIZE)
 _EPISODE_TEMPLATES = LRUCache(EPISODE_TEMPLATE_CACHE_SIZE)
 
 
-def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
+def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,
                  step: StepControl = DEFAULT_STEP, plant_overrides: dict | None = None) -> ClosedLoopTrajectory:
     """Closed-loop run of a scenario; pid_gains None runs without the PID loop."""
     plant = scenario.arm(**(plant_overrides or {}))
@@ -57,7 +58,7 @@ def run_scenario(scenario: Scenario, pid_gains=None, gains: ControllerGains = DE
                                 gains, scenario.impact(), step, control_period=scenario.control_period_s)
 
 
-def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP,
+def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS, step: StepControl = DEFAULT_STEP,
                   plant_overrides: dict | None = None) -> Episode:
     """An Episode of the scenario at tick 0, ready for `run_episodes`.
 
@@ -102,7 +103,7 @@ def _baseline_from(scenario: Scenario, untuned: ClosedLoopTrajectory, ideal: Clo
     return Baseline(ripple, settling, rms, ideal.tool_position, tracking, tracking_window)
 
 
-def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP) -> list:
+def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS, step: StepControl = DEFAULT_STEP) -> list:
     """Baselines of several scenarios; the uncached ones are simulated in one parallel batch.
 
     Returns a list of `Baseline` or None (None: the no-PID run of that scenario diverges, so every
@@ -127,7 +128,7 @@ def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_GAINS, step: S
     return out
 
 
-def baseline(scenario: Scenario, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP):
+def baseline(scenario: Scenario, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS, step: StepControl = DEFAULT_STEP):
     """The `Baseline` of one scenario (cached), or None when its no-PID run diverges."""
     return prepare_baselines([scenario], gains, step)[0]
 
@@ -155,7 +156,7 @@ def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baselin
                "max_z2_rad_s": float(traj.diagnostics[:, 1].max())})
 
 
-def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
+def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,
              step: StepControl = DEFAULT_STEP, weights: CostWeights | None = None,
              plant_overrides: dict | None = None) -> tuple[EpisodeMetrics, ClosedLoopTrajectory]:
     """Score one episode. Never raises for a diverging run: it gets the finite penalty and diverged=True."""
@@ -166,7 +167,7 @@ def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAUL
     return score(scenario, traj, normalisation, weights), traj
 
 
-def evaluate_many(scenarios, pid_gains, gains: ControllerGains = DEFAULT_GAINS, step: StepControl = DEFAULT_STEP,
+def evaluate_many(scenarios, pid_gains, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS, step: StepControl = DEFAULT_STEP,
                   weights: CostWeights | None = None) -> list[EpisodeMetrics]:
     """Score many (scenario, PID gains) pairs in one thread-parallel call.
 

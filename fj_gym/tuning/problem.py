@@ -26,7 +26,7 @@ import numpy as np
 
 from optimizers.points import point_keys
 from optimizers.problem import FunctionProblem
-from optimizers.validation import as_batch, as_points_in_box
+from optimizers.checks import as_batch, as_points_in_box
 
 from ..envs import ENV_ID
 from ..task.scenario_sets import set_size

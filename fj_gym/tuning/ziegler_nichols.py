@@ -100,7 +100,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from optimizers.validation import as_bounds, one_of, positive_float, positive_int
+from optimizers.checks import as_bounds, one_of, positive_float, positive_int
 
 from ..constants import N_JOINTS, PID_BOUNDS
 
@@ -251,7 +251,7 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
     progress : callable or None
         Called as ``progress(joint, trial)`` after every run of the search.
     """
-    from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, run_scenario, torque_error
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, run_scenario, torque_error
     from ..task.scenario import Scenario, make_scenario
 
     started = time.perf_counter()
@@ -259,7 +259,7 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
         scenario = make_scenario(scenario)
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a scenario name or a Scenario, got {type(scenario).__name__}")
-    controller = DEFAULT_GAINS if controller is None else controller
+    controller = DEFAULT_CONTROLLER_GAINS if controller is None else controller
     step = DEFAULT_STEP if step is None else step
     one_of("rule", rule, RULES)
     one_of("clip", clip, CLIPS)

@@ -1,4 +1,5 @@
-"""Argument checks shared by tuners and problems.
+"""Argument checks shared by tuners and problems (not held-out validation: that is
+``validate`` on a tuning problem).
 
 Every check raises ``ValueError`` with a message that names the bad argument,
 so that a misconfigured benchmark plan fails before any evaluation is spent.

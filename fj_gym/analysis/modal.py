@@ -19,6 +19,7 @@ import numpy as np
 from scipy.linalg import eigh
 from scipy.optimize import least_squares
 
+from ..constants import N_JOINTS
 from ..dynamics.rigid import rigid_gravity, rigid_mass_matrix
 
 PAPER_TABLE2_HZ = np.array([1.95, 1.95, 8.61, 32.39, 54.77, 81.41])
@@ -35,9 +36,9 @@ class ModalResult:
 def gravity_stiffness(arm, q0, step: float = 1e-6) -> np.ndarray:
     """G = ∂g/∂q at q0 [N·m/rad], symmetrised."""
     q0 = np.asarray(q0, dtype=float)
-    g_matrix = np.empty((6, 6))
-    for k in range(6):
-        dq = np.zeros(6)
+    g_matrix = np.empty((N_JOINTS, N_JOINTS))
+    for k in range(N_JOINTS):
+        dq = np.zeros(N_JOINTS)
         dq[k] = step
         g_matrix[:, k] = (rigid_gravity(arm, q0 + dq) - rigid_gravity(arm, q0 - dq)) / (2 * step)
     return 0.5 * (g_matrix + g_matrix.T)
@@ -45,7 +46,7 @@ def gravity_stiffness(arm, q0, step: float = 1e-6) -> np.ndarray:
 
 def modal_analysis(arm, q0=None) -> ModalResult:
     """Natural frequencies [Hz] (ascending) and mode shapes at pose q0 [rad], motors locked."""
-    q0 = np.zeros(6) if q0 is None else np.asarray(q0, dtype=float)
+    q0 = np.zeros(N_JOINTS) if q0 is None else np.asarray(q0, dtype=float)
     if q0.shape != (6,) or not np.all(np.isfinite(q0)):
         raise ValueError(f"q0: expected 6 finite joint angles, got {q0!r}")
     mass = rigid_mass_matrix(arm, q0)

@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..control.backstepping import ControllerGains
 from ..sim.closed_loop import ClosedLoopTrajectory, simulate_closed_loop
 from ..task.scenario import Reference, Scenario, inverse_dynamics, reference
@@ -42,7 +43,7 @@ class ModelError:
         if self.scale_inertia:
             overrides["inertia"] = base.inertia * self.mass_scale
         if self.drop_viscous:
-            overrides["motor_viscous"] = np.zeros(6)
+            overrides["motor_viscous"] = np.zeros(N_JOINTS)
         return scenario.nominal_arm(**overrides)
 
 

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
+from ..constants import N_JOINTS, PAPER_GAINS, SWEEP_CLEARANCES_MM
 
 REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written with, see README.md
 STUDY_FILE = Path("results/problem_study.md")
@@ -133,9 +133,9 @@ def run_recorded(cases) -> list[RecordedRun]:
             system, x, v = episode.system, episode.state.x, episode.state.v
             n_link = system.parameters.chain.parent.shape[0]
             rev, ecc = system.parameters.rev_index, system.parameters.ecc_index
-            deflection.append(x[n_link:n_link + 6] - x[rev])
-            e = np.zeros(6)
-            for j in range(6):
+            deflection.append(x[n_link:n_link + N_JOINTS] - x[rev])
+            e = np.zeros(N_JOINTS)
+            for j in range(N_JOINTS):
                 if ecc[j, 0] >= 0:
                     e[j] = math.hypot(x[ecc[j, 0]], x[ecc[j, 1]])
             eccentricity.append(e)
@@ -226,9 +226,9 @@ def plot_deviation(path: Path, runs: dict, reference: RecordedRun, title: str, c
 def plot_torques(path: Path, untuned: RecordedRun, tuned: RecordedRun, gains, command: str) -> None:
     """Fig 9-style: per joint, τ_s (both runs) and τ_pre, and e_τ = τ_s − τ_pre zoomed on the impact."""
     plt = _pyplot()
-    fig, axes = plt.subplots(6, 2, figsize=(12, 14))
+    fig, axes = plt.subplots(N_JOINTS, 2, figsize=(12, 14))
     t_imp = untuned.scenario.impact_time_s
-    for j in range(6):
+    for j in range(N_JOINTS):
         left, right = axes[j]
         for run, label, colour in ((untuned, "τ_s, no PID", "tab:red"), (tuned, "τ_s, tuned PID", "tab:blue")):
             traj = run.trajectory
@@ -429,7 +429,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
                       "paper_before_Nmm", "paper_after_Nmm"],
                [[j + 1, round(ripple0[j], 3), round(ripple1[j], 3), round(vib0[j], 3), round(vib1[j], 3),
                  round(pre0[j], 3), round(pre1[j], 3),
-                 PAPER_AMPLITUDE_BEFORE_NMM if j == 0 else "", PAPER_AMPLITUDE_AFTER_NMM[j]] for j in range(6)],
+                 PAPER_AMPLITUDE_BEFORE_NMM if j == 0 else "", PAPER_AMPLITUDE_AFTER_NMM[j]] for j in range(N_JOINTS)],
                command)
     files.append(path)
 
@@ -443,7 +443,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
                [[k + 1, round(float(modes_task.frequencies_hz[k]), 2),
                  int(np.argmax(np.abs(modes_task.mode_shapes[:, k]))) + 1,
                  round(float(modes_demo.frequencies_hz[k]), 2), float(PAPER_TABLE2_HZ[k]),
-                 PAPER_TABLE2_DEFORMATION_MM[k]] for k in range(6)], command)
+                 PAPER_TABLE2_DEFORMATION_MM[k]] for k in range(N_JOINTS)], command)
     files.append(path)
 
     # Table 4: maximum deformation per joint on the 0.25 mm task.
@@ -465,7 +465,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
                    f"max_eccentricity_mm_{tag}", f"max_penetration_um_{tag}", f"peak_contact_force_N_{tag}"]
     header += ["paper_table4_mm"]
     rows = []
-    for j in range(6):
+    for j in range(N_JOINTS):
         row = [j + 1, float(arm.stiffness[j]), round(1e3 * float(arm.clearance[j]), 4)]
         for d in deformation.values():
             row += [round(float(d["deflection_mrad"][j]), 4), round(float(d["deflection_after_mrad"][j]), 4),
@@ -590,7 +590,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "| before impact no PID / PID | paper before | paper after |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for j in range(6):
+    for j in range(N_JOINTS):
         lines.append(f"| {j + 1} | {ripple0[j]:.1f} | {ripple1[j]:.1f} | {vib0[j]:.1f} | {vib1[j]:.1f} "
                      f"| {pre0[j]:.1f} / {pre1[j]:.1f} "
                      f"| {PAPER_AMPLITUDE_BEFORE_NMM if j == 0 else ''} | {PAPER_AMPLITUDE_AFTER_NMM[j]} |")
@@ -617,7 +617,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "| mode | this model, task pose [Hz] | this model, demo pose [Hz] | paper [Hz] | paper max deformation [mm] |",
         "|---|---|---|---|---|",
     ]
-    for k in range(6):
+    for k in range(N_JOINTS):
         lines.append(f"| {k + 1} | {modes_task.frequencies_hz[k]:.2f} | {modes_demo.frequencies_hz[k]:.2f} "
                      f"| {PAPER_TABLE2_HZ[k]:.2f} | {PAPER_TABLE2_DEFORMATION_MM[k]:.2f} |")
     lines += [
@@ -648,7 +648,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "|---|---|---|---|---|---|---|",
     ]
     d0, d1 = deformation["no PID"], deformation["tuned PID"]
-    for j in range(6):
+    for j in range(N_JOINTS):
         lines.append(
             f"| {j + 1} | {d0['deflection_mrad'][j]:.3f} → {d1['deflection_mrad'][j]:.3f} "
             f"| {d0['deflection_after_mrad'][j]:.3f} → {d1['deflection_after_mrad'][j]:.3f} "

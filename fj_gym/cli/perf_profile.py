@@ -97,7 +97,7 @@ def controller_microseconds(repeats: int = 5000) -> float:
     gains = ControllerGains().array()
     pid = np.tile(np.array(PAPER_GAINS), (N_JOINTS, 1))
     k = len(ref.t) // 3
-    args = (nominal, gains, pid, initial_controller_state(), 1e-3, ref.x_d[k] + 1e-3, ref.xd_dot[k], np.ones(6),
+    args = (nominal, gains, pid, initial_controller_state(), 1e-3, ref.x_d[k] + 1e-3, ref.xd_dot[k], np.ones(N_JOINTS),
             ref.tau_pre[k] * 0.99, ref.x_d[k], ref.xd_dot[k], ref.xd_ddot[k], ref.tau_pre[k], True)
     _time_controller(*args, 10)
     started = time.perf_counter()
@@ -108,7 +108,7 @@ def controller_microseconds(repeats: int = 5000) -> float:
 @njit(cache=True)
 def _time_controller(nominal, gains, pid, state, dt, q, qd, current, tau_s, xd, xd_dot, xd_ddot, tau_pre, pid_on,
                      repeats):
-    voltage = np.zeros(6)
+    voltage = np.zeros(N_JOINTS)
     diagnostics = np.zeros(7)
     for _ in range(repeats):
         controller_step(nominal, gains, pid, state, dt, q, qd, current, tau_s, xd, xd_dot, xd_ddot, tau_pre,

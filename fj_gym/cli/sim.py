@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..constants import PAPER_GAINS
+from ..constants import N_JOINTS, PAPER_GAINS
 from ..task.metrics import UNTUNED_COST_DEFAULT
 
 
@@ -35,7 +35,7 @@ def _plot(path, scenario, traj_pid, traj_nopid, traj_ideal, gains) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(4, 2, figsize=(12, 11))
-    for j in range(6):
+    for j in range(N_JOINTS):
         ax = axes[j // 2, j % 2]
         ax.plot(traj_nopid.t, traj_nopid.tau_pre[:, j], "k--", lw=1, label="τ_pre")
         ax.plot(traj_nopid.t, traj_nopid.spring_torque[:, j], lw=0.8, label="τ_s, no PID")
@@ -88,7 +88,7 @@ def _run(scenario, gains, plot_path):
                    "settling_s": result["settling_s"], "wall_s": wall, "episode_wall_s": traj.wall_s})
     if plot_path:
         untuned = run_scenario(scenario, None) if gains is not None else traj
-        ideal = run_scenario(scenario.replace(clearance_mm=np.zeros(6)), None)
+        ideal = run_scenario(scenario.replace(clearance_mm=np.zeros(N_JOINTS)), None)
         _plot(plot_path, scenario, traj if gains is not None else None, untuned, ideal,
               None if gains is None else np.round(gains, 2).tolist())
         result["plot"] = plot_path

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..dynamics.chain import world_poses
 
 
@@ -19,8 +20,8 @@ def draw(figure, nominal_chain, tool_point, t, spring_torque, tau_pre, q, title:
     """Left: τ_s (solid) and τ_pre (dashed) of the six joints [N·m]; right: the arm at pose q [m]."""
     figure.clear()
     torque_axes = figure.add_subplot(1, 2, 1)
-    colours = [f"C{j}" for j in range(6)]
-    for j in range(6):
+    colours = [f"C{j}" for j in range(N_JOINTS)]
+    for j in range(N_JOINTS):
         if len(t):
             torque_axes.plot(t, spring_torque[:, j], color=colours[j], lw=1.0, label=f"joint {j + 1}")
             torque_axes.plot(t, tau_pre[:, j], color=colours[j], lw=0.8, ls="--")

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..constants import N_JOINTS
 from ..control.backstepping import ControllerGains
 from ..sim.closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
                                simulate_closed_loop, trajectory)
@@ -116,7 +117,7 @@ def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_CONTROLLER_GAI
         episodes = []
         for scenario, _, _ in missing:
             episodes.append(start_episode(scenario, gains, step))
-            episodes.append(start_episode(scenario.replace(clearance_mm=np.zeros(6)), gains, step))
+            episodes.append(start_episode(scenario.replace(clearance_mm=np.zeros(N_JOINTS)), gains, step))
         run_episodes(episodes, np.zeros((len(episodes), 6, 3)), np.zeros(len(episodes), dtype=bool))
         for index, key in enumerate(missing):
             untuned, ideal = trajectory(episodes[2 * index]), trajectory(episodes[2 * index + 1])
@@ -140,7 +141,7 @@ def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baselin
     reason = f"diverged at t = {traj.diverged_at_s:.3f} s ({traj.diverged_cause})" if traj.diverged else ""
     if normalisation is None:
         # No finite J without a baseline: the row is kept, scored as diverged.
-        ripple0, settling0, tracking0, tool_reference = np.ones(6), np.ones(6), np.ones(6), traj.tool_position
+        ripple0, settling0, tracking0, tool_reference = np.ones(N_JOINTS), np.ones(N_JOINTS), np.ones(N_JOINTS), traj.tool_position
         reason = reason or "the no-PID baseline of this scenario and controller diverged"
     else:
         ripple0, settling0 = normalisation.ripple_Nm, normalisation.settling_s

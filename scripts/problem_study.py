@@ -50,6 +50,11 @@ def fmt(x) -> str:
 
 
 def main(argv=None) -> int:
+    """Run the study and write its report.
+
+    Long: the study's steps (sample, refine, sweep, perturb, group) in the order of the report
+    it writes, each step's numbers feeding the report's text at the end.
+    """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)

@@ -236,6 +236,11 @@ def machine_record(n_envs: int) -> dict:
 
 
 def run_study(args) -> dict:
+    """Every unit of the study (training seeds, constants, per-scenario tuners, scorings), each kept
+    and resumed through `cached_unit`; returns the record the report is written from.
+
+    Long: the units are closures over the study's settings, listed in the order they run.
+    """
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
 

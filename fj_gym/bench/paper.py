@@ -18,29 +18,29 @@ Writes, in --out:
 Every simulated run is the `paper` task (c = 0.25 mm in every joint unless the
 figure sweeps it; impact at 3 s of 5 s); `--quick` swaps in the 1-s `short`
 task and a tiny AFSA budget, for tests.
+
+The runs are simulated in `fj_gym.bench.paper_runs`, drawn in `fj_gym.bench.paper_plots`;
+this module writes the files.
 """
 from __future__ import annotations
 
 import csv
-import importlib
 import math
 import re
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..constants import N_JOINTS, PAPER_GAINS, SWEEP_CLEARANCES_MM
+from .paper_plots import format_values, plot_afsa, plot_deviation, plot_torques
+from .paper_runs import DEFAULT_AFSA_TRIES, deviation_mm, post_impact, run_afsa, run_recorded, torque_amplitudes_nmm
 
 REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written with, see README.md
 STUDY_FILE = Path("results/problem_study.md")
 #: Fig 3 / Fig 10 clearances [mm]: the sweep's nonzero ones; 0 mm is the reference
 FIGURE_CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
 DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the command stays under 10 min
-#: Prey tries per behaviour. The paper does not give it; the MATLAB reference's 100 makes one generation cost
-#: up to ~10,000 evaluations (1,000 did not finish generation 1 here), so a few generations need fewer tries.
-DEFAULT_AFSA_TRIES = 3
 QUICK_AFSA_BUDGET = 12
 #: Fig 9 text: amplitudes of the torque fluctuation [N·mm] (None: not given).
 PAPER_AMPLITUDE_BEFORE_NMM = "> 30 (largest joint)"
@@ -85,248 +85,7 @@ def parse_gains(text: str) -> tuple[float, float, float]:
     return values
 
 
-# ------------------------------------------------------------ recorded runs
-@dataclass
-class RecordedRun:
-    """One closed-loop run with what the trajectory does not carry, sampled at every output row.
-
-    deflection_rad (k, 6): spring deflection θ − q [rad]; eccentricity_m (k, 6): journal
-    eccentricity |e| [m] (0 for ideal joints); penetration_m (k, 6): contact penetration [m]
-    (0 when not in contact).
-    """
-
-    label: str
-    scenario: object
-    pid_gains: tuple | None
-    trajectory: object
-    deflection_rad: np.ndarray
-    eccentricity_m: np.ndarray
-    penetration_m: np.ndarray
-
-
-def run_recorded(cases) -> list[RecordedRun]:
-    """Simulate (label, scenario, pid_gains or None) cases in one batch, tick by tick.
-
-    The batch advances one output row at a time (`advance_loops` up to a tick, as `run_episodes`
-    with tick_end does), which is bitwise the same run as in one piece; between calls the state at
-    that row's time is read for θ − q, the eccentricities and the penetrations.
-    """
-    from ..dynamics.arm_system import contact_state
-    from ..sim.closed_loop import advance_loops, pid_gain_matrix, run_episodes, trajectory
-    from ..task.episode import start_episode
-
-    # numba.typed by name: a module whose source imports numba joins the key of fj_gym's numba
-    # cache folder (fj_gym._numba_cache_dir), and editing this file must not recompile the package.
-    typed = importlib.import_module("numba.typed")
-
-    episodes = [start_episode(scenario) for _, scenario, _ in cases]
-    pid = np.stack([pid_gain_matrix(g) if g is not None else np.zeros((6, 3)) for _, _, g in cases])
-    pid_on = np.array([g is not None for _, _, g in cases])
-    n_ticks = max(e.n_ticks for e in episodes)
-    stride = int(episodes[0].state.ints[1])  # control ticks per output row
-    samples = [([], [], []) for _ in episodes]
-
-    def sample():
-        for episode, (deflection, eccentricity, penetration) in zip(episodes, samples):
-            if episode.done:
-                continue
-            system, x, v = episode.system, episode.state.x, episode.state.v
-            n_link = system.parameters.chain.parent.shape[0]
-            rev, ecc = system.parameters.rev_index, system.parameters.ecc_index
-            deflection.append(x[n_link:n_link + N_JOINTS] - x[rev])
-            e = np.zeros(N_JOINTS)
-            for j in range(N_JOINTS):
-                if ecc[j, 0] >= 0:
-                    e[j] = math.hypot(x[ecc[j, 0]], x[ecc[j, 1]])
-            eccentricity.append(e)
-            penetration.append(np.maximum(contact_state(system, x, v)[:, 2], 0.0))
-
-    # The typed Lists are built once: `run_episodes` rebuilds them per call, ~3 ms, which would
-    # dominate thousands of one-row segments. They hold the episodes' own arrays, advanced in place.
-    systems = typed.List([e.system for e in episodes])
-    nominals = typed.List([e.nominal for e in episodes])
-    states = typed.List([e.state for e in episodes])
-    controller_gains = np.ascontiguousarray(np.stack([e.gains for e in episodes]))
-    for tick in range(0, n_ticks + 1, stride):
-        advance_loops(systems, nominals, controller_gains, pid, pid_on, states,
-                      np.full(len(episodes), tick, dtype=np.int64))
-        sample()
-    run_episodes(episodes, pid, pid_on)
-    runs = []
-    for (label, scenario, gains), episode, arrays in zip(cases, episodes, samples):
-        traj = trajectory(episode)
-        k = len(traj.t)
-        runs.append(RecordedRun(label, scenario, gains, traj, *(np.array(a)[:k] for a in arrays)))
-    return runs
-
-
-# --------------------------------------------------------------- analysis
-def post_impact(traj, scenario) -> np.ndarray:
-    """Mask of the samples at or after the impact."""
-    return traj.t >= scenario.impact_time_s - 1e-9 * max(1.0, scenario.impact_time_s)
-
-
-def torque_amplitudes_nmm(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per joint [N·mm]: half peak-to-peak of e_τ over [t_impact, T]; of e_τ high-passed above
-    5 Hz (the vibration part, the slow tracking part removed) over the same window; and of the
-    high-passed e_τ before the impact, over [ramp end, t_impact) (the chatter the impact adds to)."""
-    from ..task.metrics import torque_ripple, vibration_envelope
-
-    traj = run.trajectory
-    error = traj.spring_torque - traj.tau_pre
-    ripple, _ = torque_ripple(error, traj.t, run.scenario.impact_time_s)
-    vibration, _ = vibration_envelope(error, traj.t)
-    window = post_impact(traj, run.scenario)
-    vib = 0.5 * (vibration[window].max(axis=0) - vibration[window].min(axis=0))
-    quiet = (traj.t >= run.scenario.ramp_s) & ~window
-    pre = 0.5 * (vibration[quiet].max(axis=0) - vibration[quiet].min(axis=0))
-    return 1e3 * ripple, 1e3 * vib, 1e3 * pre
-
-
-def deviation_mm(run: RecordedRun, reference: RecordedRun) -> np.ndarray:
-    """Tool deviation from the reference run (k, 3) [mm]."""
-    k = min(len(run.trajectory.t), len(reference.trajectory.t))
-    return 1e3 * (run.trajectory.tool_position[:k] - reference.trajectory.tool_position[:k])
-
-
-# ------------------------------------------------------------------ plots
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def plot_deviation(path: Path, runs: dict, reference: RecordedRun, title: str, command: str) -> dict:
-    """Fig 3/10-style x/y/z tool deviation for each clearance; returns {c: max |dev| per axis [mm]}."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    peaks = {}
-    for clearance, run in runs.items():
-        dev = deviation_mm(run, reference)
-        t = run.trajectory.t[:dev.shape[0]]
-        peaks[clearance] = np.abs(dev).max(axis=0)
-        for axis, ax in enumerate(axes):
-            ax.plot(t, dev[:, axis], lw=0.8, label=f"c = {clearance:g} mm")
-    for axis, ax in enumerate(axes):
-        ax.set_ylabel(f"{'xyz'[axis]} deviation [mm]")
-        ax.axvline(reference.scenario.impact_time_s, color="k", lw=0.5, ls=":")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(title, fontsize=10)
-    axes[-1].set_xlabel(f"t [s]   (rebuild: {command})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return peaks
-
-
-def plot_torques(path: Path, untuned: RecordedRun, tuned: RecordedRun, gains, command: str) -> None:
-    """Fig 9-style: per joint, τ_s (both runs) and τ_pre, and e_τ = τ_s − τ_pre zoomed on the impact."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(N_JOINTS, 2, figsize=(12, 14))
-    t_imp = untuned.scenario.impact_time_s
-    for j in range(N_JOINTS):
-        left, right = axes[j]
-        for run, label, colour in ((untuned, "τ_s, no PID", "tab:red"), (tuned, "τ_s, tuned PID", "tab:blue")):
-            traj = run.trajectory
-            left.plot(traj.t, traj.spring_torque[:, j], lw=0.7, color=colour, label=label)
-            right.plot(traj.t, 1e3 * (traj.spring_torque[:, j] - traj.tau_pre[:, j]), lw=0.7, color=colour,
-                       label=label.replace("τ_s", "e_τ"))
-        left.plot(untuned.trajectory.t, untuned.trajectory.tau_pre[:, j], lw=0.9, ls="--", color="k",
-                  label="τ_pre")
-        left.set_ylabel(f"joint {j + 1} [N·m]")
-        right.set_ylabel("e_τ [N·mm]")
-        right.set_xlim(max(0.0, t_imp - 0.2), min(untuned.trajectory.t[-1], t_imp + 1.0))
-        for ax in (left, right):
-            ax.axvline(t_imp, color="k", lw=0.5, ls=":")
-            ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
-    axes[0, 1].legend(fontsize=7)
-    axes[0, 0].set_title("spring torque τ_s and pre-applied torque τ_pre", fontsize=10)
-    axes[0, 1].set_title(f"e_τ = τ_s − τ_pre around the impact; PID (Kp, Ki, Kd) = {_fmt(gains)}", fontsize=10)
-    axes[-1, 0].set_xlabel("t [s]")
-    axes[-1, 1].set_xlabel(f"t [s]   (rebuild: {command})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def plot_afsa(path: Path, history: list[dict], command: str) -> None:
-    """Fig 7-style best-so-far J against AFSA generations (and against charged evaluations)."""
-    plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    generations = [h["generation"] for h in history]
-    evaluations = [h["evaluations"] for h in history]
-    best = [h["best_cost"] for h in history]
-    per_generation = {g: b for g, b in zip(generations, best)}  # the last row of a generation is its best so far
-    left.plot(list(per_generation), list(per_generation.values()), "-", color="tab:blue")
-    left.plot(list(per_generation), list(per_generation.values()), "o", color="tab:red", ms=4)
-    left.set_xlabel("AFSA generation (0 = the initial school)")
-    left.set_ylabel("best-so-far J (1 = no PID)")
-    left.grid(alpha=0.3)
-    right.step(evaluations, best, where="post", color="tab:blue")
-    right.set_xlabel(f"charged evaluations   (rebuild: {command})")
-    right.grid(alpha=0.3)
-    fig.suptitle("AFSA, paper settings (50 fish, visual 1, step 0.1), single-scenario J", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-# ------------------------------------------------------------------- AFSA
-def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = DEFAULT_AFSA_TRIES) -> dict:
-    """An AFSA run with the paper's settings (50 fish, visual 1, step 0.1; `try_number` prey tries) on the
-    single-scenario objective (`scenario_set=None`).
-
-    Returns {"history": [{generation, evaluations, best_cost}], "best_gains", "best_cost",
-    "paper_gains_cost", "wall_s"}; history has one row per tell (the last row of each generation
-    is its best-so-far).
-    """
-    import fj_gym
-    from optimizers import make
-
-    problem = fj_gym.TuningProblem({"scenario": scenario_name}, budget=budget, seed=seed, scenario_set=None)
-    tuner = make("afsa", bounds=problem.bounds, seed=seed, budget=budget, try_number=try_number)
-    started = time.perf_counter()
-    history, best_cost, best_gains = [], math.inf, None
-    try:
-        while not tuner.stop():
-            remaining = problem.budget - problem.evaluations
-            if remaining <= 0:
-                break
-            batch = tuner.ask()
-            if batch.shape[0] == 0:
-                break
-            generation = int(tuner.generation)  # the batch's own generation: tell() may start the next
-            keep = min(batch.shape[0], remaining)  # every new point is charged once; never overspend
-            costs, _ = problem.evaluate(batch[:keep])
-            tuner.tell(batch[:keep], costs)
-            row = int(np.argmin(costs))
-            if costs[row] < best_cost:
-                best_cost, best_gains = float(costs[row]), batch[row].copy()
-            history.append({"generation": generation, "evaluations": int(problem.evaluations),
-                            "best_cost": best_cost})
-            if keep < batch.shape[0]:
-                break
-        wall = time.perf_counter() - started
-    finally:
-        tuner.close()
-    # J of the paper's gains on the same single scenario (a fresh problem: no budget is charged above)
-    reference = fj_gym.TuningProblem({"scenario": scenario_name}, budget=2, seed=seed, scenario_set=None)
-    costs, _ = reference.evaluate(np.array([PAPER_GAINS, np.zeros(3)], dtype=float))
-    reference.close()
-    problem.close()
-    return {"history": history, "best_gains": best_gains, "best_cost": best_cost, "paper_gains_cost": float(costs[0]),
-            "zero_gains_cost": float(costs[1]), "wall_s": wall, "budget": budget,
-            "try_number": try_number}
-
-
 # ----------------------------------------------------------------- output
-def _fmt(values, digits: int = 2) -> str:
-    return "(" + ", ".join(f"{v:.{digits}f}" for v in values) + ")"
 
 
 def _span(values) -> str:
@@ -354,6 +113,10 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
                        afsa_budget: int | None = None, afsa_tries: int = DEFAULT_AFSA_TRIES, seed: int = 0, command: str = REBUILD_COMMAND,
                        log=print) -> list[Path]:
     """Simulate everything and write the figures, tables and README.md into `out`. Returns the files.
+
+    Long: one pass through the paper's items in the order of the README it writes (the recorded
+    runs, Fig 3/10, Fig 9, Tables 2 and 4, Fig 7), each writing its file from the runs before it;
+    the simulating is `paper_runs`, the drawing `paper_plots`.
 
     gains: the tuned shared (Kp, Ki, Kd) (default `default_gains()`); quick: the `short` task
     and QUICK_AFSA_BUDGET instead of `paper` and DEFAULT_AFSA_BUDGET.
@@ -399,7 +162,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     files.append(path)
     path = out / "fig10_deviation_after_control.png"
     after = plot_deviation(path, {c: tuned[c] for c in FIGURE_CLEARANCES_MM}, tuned[0.0],
-                           f"Fig 10: tool deviation from the c = 0 run, tuned PID {_fmt(gains)} + "
+                           f"Fig 10: tool deviation from the c = 0 run, tuned PID {format_values(gains)} + "
                            f"backstepping", command)
     files.append(path)
     window_peaks = {}
@@ -499,7 +262,9 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 
 def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned, before, ripple, vibration, modes,
                 deformation, arm, afsa, sim_wall, total_wall) -> str:
-    """README.md of the folder: each paper figure/table beside what this model gives, from the numbers above."""
+    """README.md of the folder: each paper figure/table beside what this model gives, from the numbers above.
+
+    Long: it is the page's text, one block per paper item in the page's order."""
     from ..analysis.modal import PAPER_TABLE2_HZ
 
     ripple0, ripple1 = ripple
@@ -517,7 +282,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         f"(`{base_name}`: {'a 1-s test task, --quick' if quick else 'c = 0.25 mm in every joint, impact 200 N at 3 s of 5 s'}). "
         "The numbers below are what this model gives, not a reproduction.",
         "",
-        f"Tuned PID gains (Kp, Ki, Kd) = {_fmt(gains)}, shared by the six joints: {gains_source}. "
+        f"Tuned PID gains (Kp, Ki, Kd) = {format_values(gains)}, shared by the six joints: {gains_source}. "
         "They enter the PID on the backstepping's torque demand with the scales κ of `fj_gym.analysis.pid_scales` "
         "(docs/control-and-cost.md), so they are not numerically the paper's gains.",
         "",
@@ -546,7 +311,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
     for c in FIGURE_CLEARANCES_MM:
         w0, l0, r0, _ = before[("no PID", c)]
         w1, l1, r1, _ = before[("tuned PID", c)]
-        lines.append(f"| {c:g} | {_fmt(w0, 3)} / {_fmt(l0, 3)} | {_fmt(w1, 3)} / {_fmt(l1, 3)} "
+        lines.append(f"| {c:g} | {format_values(w0, 3)} / {format_values(l0, 3)} | {format_values(w1, 3)} / {format_values(l1, 3)} "
                      f"| {r0:.4f} → {r1:.4f} |")
     rms_before = [before[("no PID", c)][2] for c in FIGURE_CLEARANCES_MM]
     rms_change = [100.0 * (before[("tuned PID", c)][2] / before[("no PID", c)][2] - 1.0) for c in FIGURE_CLEARANCES_MM]
@@ -687,7 +452,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         f"10 minutes: **{afsa['budget']} evaluations, the budget ends in generation {generations} (0 = the initial school)**, "
         f"{afsa['wall_s']:.0f} s (`fig7_afsa_convergence.csv`).",
         "",
-        f"- Best J found: {afsa['best_cost']:.4f} at {_fmt(afsa['best_gains'])}; on the same episode the "
+        f"- Best J found: {afsa['best_cost']:.4f} at {format_values(afsa['best_gains'])}; on the same episode the "
         f"paper's (10, 23, 25) scores {afsa['paper_gains_cost']:.4f} and no PID {afsa['zero_gains_cost']:.4f}.",
         f"- The initial school of 50 reaches {school_best:.4f}; the generations after it "
         f"{'improve it to ' + format(afsa['best_cost'], '.4f') if afsa['best_cost'] < school_best else 'do not improve it'}. "

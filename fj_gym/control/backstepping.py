@@ -267,7 +267,10 @@ def pid_output(scaled_form, kappa, kappa_p, kappa_i, kappa_d, u_max, dt, kp, ki,
 def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s, xd, xd_dot, xd_ddot,
                     tau_pre, pid_on, voltage, diagnostics):
     """One control tick. Writes the voltage command (6,) [V] and diagnostics
-    (z1 norm, z2 norm, z3 norm, V, ‖Ŵ1‖, ‖Ŵ2‖, barrier flag) and updates `state`."""
+    (z1 norm, z2 norm, z3 norm, V, ‖Ŵ1‖, ‖Ŵ2‖, barrier flag) and updates `state`.
+
+    Long: one compiled tick, the backstepping's three steps in order; split into compiled calls
+    it paid per joint and tick (a called `pid_output` cost 1.6 µs a tick, docs/performance.md#history)."""
     c1, c2, c3, b1, b2 = gains[GAIN_C1], gains[GAIN_C2], gains[GAIN_C3], gains[GAIN_B1], gains[GAIN_B2]
     gamma1, gamma2 = gains[GAIN_GAMMA1], gains[GAIN_GAMMA2]
     sigma1, sigma2 = gains[GAIN_SIGMA1], gains[GAIN_SIGMA2]

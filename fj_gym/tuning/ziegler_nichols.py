@@ -226,6 +226,10 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
                              progress=None) -> ZieglerNicholsResult:
     """Run the ultimate-sensitivity experiment per joint and apply the ZN rule.
 
+    Long: the argument checks, then per joint the grow-and-bisect search for the ultimate
+    gain and its record, in the order the module docstring describes; the search's state
+    (bracket, trials, runs) stays local to one function instead of passing between pieces.
+
     Parameters
     ----------
     scenario : str or Scenario

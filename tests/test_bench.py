@@ -249,3 +249,15 @@ def test_built_in_plans_fit_their_time_limits():
     assert plans.estimated_wall_s(plans.PLANS["toy"]) is None
     quick = runner.plan_cells(plans.PLANS["quick"], tuners=["random"])
     assert {c.validation_size for c in quick} == {32}
+
+
+def test_every_task_scenario_is_a_bench_problem_shared_and_per_joint():
+    from fj_gym.task.scenario import SCENARIOS
+
+    for name in SCENARIOS:
+        assert plans.PROBLEM_FACTORIES[name].make_problem == plans._EnvProblemFactory(name)
+        assert plans.PROBLEM_FACTORIES[f"{name}-per-joint"].make_problem == plans._EnvProblemFactory(name, True)
+    assert set(plans.PROBLEM_FACTORIES) - {*SCENARIOS, *(f"{n}-per-joint" for n in SCENARIOS)} == \
+        {"toy", "toy-per-joint", "toy-slow"}
+    assert plans.PLANS["clearance-sweep"].scenarios == ("clearance-0", "clearance-0.1", "clearance-0.25",
+                                                        "clearance-0.5")

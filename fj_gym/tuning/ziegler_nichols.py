@@ -100,11 +100,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from optimizers.validation import as_bounds, one_of, positive_float, positive_int
+from optimizers.checks import as_bounds, one_of, positive_float, positive_int
 
-from ..task.reference_points import PID_BOUNDS
-
-N_JOINTS = 6
+from ..constants import N_JOINTS, PID_BOUNDS
 
 #: Ziegler & Nichols (1942): rule -> (Kp / K_u, T_i / T_u or None, T_d / T_u or None)
 RULES = {
@@ -228,6 +226,10 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
                              progress=None) -> ZieglerNicholsResult:
     """Run the ultimate-sensitivity experiment per joint and apply the ZN rule.
 
+    Long: the argument checks, then per joint the grow-and-bisect search for the ultimate
+    gain and its record, in the order the module docstring describes; the search's state
+    (bracket, trials, runs) stays local to one function instead of passing between pieces.
+
     Parameters
     ----------
     scenario : str or Scenario
@@ -253,7 +255,7 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
     progress : callable or None
         Called as ``progress(joint, trial)`` after every run of the search.
     """
-    from ..task.episode import DEFAULT_GAINS, DEFAULT_STEP, run_scenario, torque_error
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, run_scenario, torque_error
     from ..task.scenario import Scenario, make_scenario
 
     started = time.perf_counter()
@@ -261,7 +263,7 @@ def ziegler_nichols_autotune(scenario="short", *, rule: str = "pid", bounds=PID_
         scenario = make_scenario(scenario)
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario must be a scenario name or a Scenario, got {type(scenario).__name__}")
-    controller = DEFAULT_GAINS if controller is None else controller
+    controller = DEFAULT_CONTROLLER_GAINS if controller is None else controller
     step = DEFAULT_STEP if step is None else step
     one_of("rule", rule, RULES)
     one_of("clip", clip, CLIPS)

@@ -379,21 +379,47 @@ def test_public_arm_closed_loop_with_clearance_is_finite(name):
     """No PID, 0.25 mm clearance in every joint, the paper motion about a pose of the arm's own and
     an impact sized to these arms (20 N; the paper arm's 200 N is an integrator failure on the UR5
     and the Kinova at the default step control): the run finishes, finite, with journal impacts."""
-    from fj_gym.sim.closed_loop import simulate_closed_loop
-    from fj_gym.task.scenario import Reference, desired_state, inverse_dynamics, make_scenario
+    from fj_gym.task.arm_episode import run_arm
+    from fj_gym.task.scenario import make_scenario
 
     _, plant, _ = _public_arm(name)
     _, nominal, _ = _public_arm(name, clearance_mm=0.0)
     scenario = make_scenario("short", duration_s=0.6, impact_time_s=0.36, ramp_s=0.24, impact_peak_N=20.0,
                              q0=PUBLIC_ARMS[name][2])
-    t = np.arange(scenario.n_ticks + 1) * scenario.control_period_s
-    x, v, a, jerk = desired_state(scenario, t)
-    reference = Reference(t, x, v, a, jerk, inverse_dynamics(nominal, x, v, a))
-    traj = simulate_closed_loop(plant, nominal, reference, scenario.q0, None, impact=scenario.impact(),
-                                control_period=scenario.control_period_s)
+    traj = run_arm(scenario, plant, nominal)
     assert not traj.diverged, traj.diverged_cause
     assert traj.t[-1] == pytest.approx(scenario.duration_s)
     for field in ("q", "spring_torque", "voltage", "current", "normal_force", "tool_position"):
         assert np.all(np.isfinite(getattr(traj, field))), field
     assert traj.contact_events.sum() > 0, "the clearances must be exercised"
     assert np.abs(traj.q - traj.x_d).max() < 0.05  # tracks the reference [rad]
+
+
+def test_evaluate_arm_on_the_paper_arms_is_evaluate():
+    """The own-arm scoring path, given the paper preset's arms, reproduces the task's own bit for bit."""
+    from fj_gym.task.arm_episode import evaluate_arm
+    from fj_gym.task.episode import evaluate
+    from fj_gym.task.scenario import make_scenario
+
+    scenario = make_scenario("short", duration_s=0.6, impact_time_s=0.36, ramp_s=0.24)
+    records = []
+    for metrics, _ in (evaluate(scenario, (2.0, 1.0, 2.0)),
+                       evaluate_arm(scenario, scenario.arm(), scenario.nominal_arm(), (2.0, 1.0, 2.0))):
+        record = metrics.to_dict()
+        record["extra"].pop("wall_s")
+        records.append(record)
+    assert not records[0]["diverged"] and records[0] == records[1]
+
+
+def test_a_public_arm_is_scored_with_pid():
+    """The UR5 with PID gains gets a finite cost J, normalised by its own no-PID run (J = 1)."""
+    from fj_gym.task.arm_episode import evaluate_arm
+    from fj_gym.task.scenario import make_scenario
+
+    _, plant, _ = _public_arm("ur5")
+    _, nominal, _ = _public_arm("ur5", clearance_mm=0.0)
+    scenario = make_scenario("short", duration_s=0.6, impact_time_s=0.36, ramp_s=0.24, impact_peak_N=20.0)
+    untuned, _ = evaluate_arm(scenario, plant, nominal)
+    assert not untuned.diverged and untuned.cost == pytest.approx(1.0)
+    tuned, traj = evaluate_arm(scenario, plant, nominal, (2.0, 1.0, 2.0))
+    assert not tuned.diverged and np.isfinite(tuned.cost) and tuned.cost != untuned.cost

@@ -41,17 +41,27 @@ def run_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: C
                                 step, control_period=scenario.control_period_s)
 
 
-def evaluate_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
-                 step: StepControl = DEFAULT_STEP,
-                 weights: CostWeights | None = None) -> tuple[EpisodeMetrics, ClosedLoopTrajectory]:
-    """Metrics and cost J of one run on your arms, normalised by their own no-PID run (three runs:
-    the scored one, no PID, and no PID with ideal joints). Never raises for a diverging run."""
-    if pid_gains is not None:
-        pid_gains = pid_gain_matrix(pid_gains)
+def arm_baseline(scenario: Scenario, plant_arm, nominal_arm, gains: ControllerGains = DEFAULT_GAINS,
+                 step: StepControl = DEFAULT_STEP):
+    """The `Baseline` that J is normalised by: the run without PID, and the tool path of the plant
+    with ideal joints; None when the no-PID run diverges (then every run of it scores as diverged)."""
     reference = arm_reference(scenario, nominal_arm)
     untuned = run_arm(scenario, plant_arm, nominal_arm, None, gains, step, reference)
     ideal = run_arm(scenario, plant_arm.with_clearance(np.zeros(6)), nominal_arm, None, gains, step, reference)
-    normalisation = _baseline_from(scenario, untuned, ideal)
-    traj = untuned if pid_gains is None else run_arm(scenario, plant_arm, nominal_arm, pid_gains, gains, step,
-                                                     reference)
+    return _baseline_from(scenario, untuned, ideal)
+
+
+def evaluate_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
+                 step: StepControl = DEFAULT_STEP, weights: CostWeights | None = None,
+                 normalisation=...) -> tuple[EpisodeMetrics, ClosedLoopTrajectory]:
+    """Metrics and cost J of one run on your arms, normalised by their own no-PID run. Never raises
+    for a diverging run.
+
+    normalisation: the `arm_baseline` of these arguments, to reuse over many gains; by default it
+    is computed (two more runs)."""
+    if pid_gains is not None:
+        pid_gains = pid_gain_matrix(pid_gains)
+    if normalisation is ...:
+        normalisation = arm_baseline(scenario, plant_arm, nominal_arm, gains, step)
+    traj = run_arm(scenario, plant_arm, nominal_arm, pid_gains, gains, step)
     return score(scenario, traj, normalisation, weights), traj

@@ -143,12 +143,14 @@ def test_fixed_links_and_inertial_frames_are_merged_exactly(tmp_path):
         assert np.linalg.eigvalsh(piece).min() > 0
         piece_frame = rpy_matrix(rng.uniform(-np.pi, np.pi, 3))
         piece_xyz = rng.uniform(-0.1, 0.1, 3)
+        # piece 2 in its own frame (fixed to link j at piece_xyz, piece_frame), inertial frame unrotated
+        piece_com, piece_inertia = piece_frame.T @ (c2 - piece_xyz), piece_frame.T @ piece @ piece_frame
         lines += [f'<link name="link{j}">{inertial(0.5 * m, c1, piece, rpy_matrix(rng.uniform(-3, 3, 3)))}</link>',
                   f'<joint name="joint{j}" type="revolute"><parent link="mount{j}"/><child link="link{j}"/>'
                   f'<origin xyz="{fmt(rest_xyz)}" rpy="{fmt(rotation_rpy(rest_rotation))}"/>'
                   f'<axis xyz="{fmt(arm.axis[j])}"/><limit lower="-9" upper="9" effort="1" velocity="1"/></joint>',
                   f'<link name="piece{j}">'
-                  f'{inertial(0.5 * m, piece_frame.T @ (c2 - piece_xyz), piece_frame.T @ piece @ piece_frame, np.eye(3))}'
+                  f'{inertial(0.5 * m, piece_com, piece_inertia, np.eye(3))}'
                   f'</link>',
                   f'<joint name="piece_fix{j}" type="fixed"><parent link="link{j}"/><child link="piece{j}"/>'
                   f'<origin xyz="{fmt(piece_xyz)}" rpy="{fmt(rotation_rpy(piece_frame))}"/></joint>']

@@ -293,7 +293,8 @@ def _serial_chain(robot, locked: dict, tool_link: str | None) -> dict:
                 if joint.type == "fixed":
                     stack.append((joint.child, pose @ _origin(joint.origin)))
                 elif joint.name in locked:
-                    stack.append((joint.child, pose @ _origin(joint.origin) @ _locked_motion(joint, locked[joint.name])))
+                    motion = _locked_motion(joint, locked[joint.name])
+                    stack.append((joint.child, pose @ _origin(joint.origin) @ motion))
         return out
 
     base = fixed_subtree(roots[0])

@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import importlib.metadata
 import re
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -225,6 +228,16 @@ def test_unsupported_urdfs_name_the_joint_or_link(tmp_path, edit, kwargs, messag
     path = _written(tmp_path, edit(_paper_text()))
     with pytest.raises(ValueError, match=message):
         from_urdf(path, **kwargs)
+
+
+def test_the_model_imports_without_the_urdf_reader_and_from_urdf_says_what_to_install(tmp_path, monkeypatch):
+    code = "import sys, fj_gym.model; print('yourdfpy' in sys.modules, 'trimesh' in sys.modules)"
+    result = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[1], capture_output=True,
+                            text=True, check=True)
+    assert result.stdout.split() == ["False", "False"]  # the reader loads when from_urdf runs
+    monkeypatch.setitem(sys.modules, "yourdfpy", None)  # as if it were not installed
+    with pytest.raises(ImportError, match=r"pip install 'fj-gym\[urdf\]'"):
+        from_urdf(_written(tmp_path, _paper_text()))
 
 
 def test_a_missing_file_is_named(tmp_path):

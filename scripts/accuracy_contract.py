@@ -11,8 +11,10 @@ by the no-PID run of its own step control, as a user of that step control gets i
 keeps the contract when, for every vector, its mean J is within 1% of the reference's mean (or
 within 2 combined SE, whichever is larger), when the per-draw J over all (vector, draw) pairs
 correlates with the reference's at r >= 0.95, and when it ranks the five vectors by mean J as
-the reference does. The per-pair costs are kept beside `--out` (`accuracy_contract.jsonl`), and
-a rerun resumes from them (the reference takes most of the time).
+the reference does (a pair the reference does not resolve beyond 2 combined SE is a tie there,
+so either order matches it). The per-pair costs are kept beside `--out`
+(`accuracy_contract.jsonl`, each row with its commit), and a rerun on the same commit resumes
+from them (the reference takes most of the time).
 """
 from __future__ import annotations
 
@@ -64,14 +66,15 @@ def parse_candidate(text: str) -> tuple[str, StepControl]:
     return name, step
 
 
-def costs_of(step: StepControl, draws: tuple, rows_path: Path) -> tuple[dict, float]:
-    """{vector name: (draws,) J} for one step control, resumed from rows_path; and the CPU seconds spent."""
+def costs_of(step: StepControl, draws: tuple, rows_path: Path, commit: str) -> tuple[dict, float]:
+    """{vector name: (draws,) J} for one step control, resumed from rows_path (rows of the same
+    commit only); and the CPU seconds spent."""
     key = repr(step)
     done = {}
     if rows_path.is_file():
         for line in rows_path.read_text().splitlines():
             row = json.loads(line)
-            if row["step"] == key and row["draws"] == len(draws):
+            if row["step"] == key and row["draws"] == len(draws) and row.get("commit") == commit:
                 done[row["vector"]] = (np.array(row["costs"]), row["cpu_s"])
     cpu_total = 0.0
     for name, gains in GAIN_VECTORS.items():
@@ -82,7 +85,7 @@ def costs_of(step: StepControl, draws: tuple, rows_path: Path) -> tuple[dict, fl
             costs = np.array([m.cost for m in metrics])
             with rows_path.open("a") as out:
                 out.write(json.dumps({"step": key, "vector": name, "draws": len(draws), "costs": costs.tolist(),
-                                      "cpu_s": cpu}) + "\n")
+                                      "cpu_s": cpu, "commit": commit}) + "\n")
             done[name] = (costs, cpu)
         cpu_total += done[name][1]
     return {name: done[name][0] for name in GAIN_VECTORS}, cpu_total
@@ -102,10 +105,27 @@ def verdict(candidate: dict, reference: dict) -> dict:
     every_a = np.concatenate([candidate[name] for name in GAIN_VECTORS])
     every_b = np.concatenate([reference[name] for name in GAIN_VECTORS])
     correlation = float(np.corrcoef(every_a, every_b)[0, 1])
-    rank = [sorted(GAIN_VECTORS, key=lambda name: costs[name].mean()) for costs in (candidate, reference)]
+    swaps = ranking_swaps(candidate, reference)
     means_ok = all(v["ok"] for v in per_vector.values())
-    return {"per_vector": per_vector, "r": correlation, "same_ranking": rank[0] == rank[1], "ranking": rank[0],
-            "holds": means_ok and correlation >= MIN_CORRELATION and rank[0] == rank[1]}
+    ranking = sorted(GAIN_VECTORS, key=lambda name: candidate[name].mean())
+    return {"per_vector": per_vector, "r": correlation, "same_ranking": not swaps, "swaps": swaps,
+            "ranking": ranking, "holds": means_ok and correlation >= MIN_CORRELATION and not swaps}
+
+
+def ranking_swaps(candidate: dict, reference: dict) -> list[tuple[str, str]]:
+    """Pairs of vectors the candidate orders the other way round from the reference, where the
+    reference resolves the order: their reference means differ by more than SE_MULTIPLE combined
+    SE. A pair inside that is a tie in the reference, and either order agrees with it."""
+    swaps = []
+    names = list(GAIN_VECTORS)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            ra, rb = reference[a], reference[b]
+            se = np.hypot(ra.std(ddof=1) / np.sqrt(len(ra)), rb.std(ddof=1) / np.sqrt(len(rb)))
+            gap = ra.mean() - rb.mean()
+            if abs(gap) > SE_MULTIPLE * se and np.sign(candidate[a].mean() - candidate[b].mean()) != np.sign(gap):
+                swaps.append((a, b))
+    return swaps
 
 
 def main(argv=None) -> int:
@@ -125,19 +145,20 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     rows_path = out.with_suffix(".jsonl")
     source = provenance()
+    commit = f"{source.git_commit}{'-dirty' if source.git_dirty else ''}"
     draws = scenario_set(make_scenario("paper"), "validation", args.draws)
-    reference, reference_cpu = costs_of(REFERENCE, draws, rows_path)
+    reference, reference_cpu = costs_of(REFERENCE, draws, rows_path, commit)
     results = []
     for name, step in candidates:
-        costs, cpu = costs_of(step, draws, rows_path)
+        costs, cpu = costs_of(step, draws, rows_path, commit)
         results.append((name, step, cpu, verdict(costs, reference)))
-    write_report(out, args, results, reference_cpu, source)
+    write_report(out, args, results, reference, reference_cpu, source)
     for name, _, _, check in results:
         print(f"{name}: contract {'holds' if check['holds'] else 'fails'} (r = {check['r']:.3f})")
     return 0
 
 
-def write_report(out: Path, args, results: list, reference_cpu: float, source) -> None:
+def write_report(out: Path, args, results: list, reference: dict, reference_cpu: float, source) -> None:
     command = "python scripts/accuracy_contract.py" + "".join(f" --candidate {c}" for c in args.candidate)
     if args.draws != 32:
         command += f" --draws {args.draws}"
@@ -148,7 +169,8 @@ def write_report(out: Path, args, results: list, reference_cpu: float, source) -
              "vector; each J is normalised by its own step control's no-PID run. The contract: every vector's mean "
              f"J within {MEAN_TOLERANCE:.0%} of the reference's (or {SE_MULTIPLE:g} combined SE, whichever is "
              f"larger), per-draw r >= {MIN_CORRELATION} over all (vector, draw) pairs, the same ranking of the "
-             "vectors. CPU seconds are process CPU time of the scoring on this machine (a rough cost figure; "
+             f"vectors (a pair whose reference means are within {SE_MULTIPLE:g} combined SE is a tie, which either "
+             "order matches). CPU seconds are process CPU time of the scoring on this machine (a rough cost figure; "
              "the speed figures are `fj-perf`'s).", "",
              "| step control | CPU s | contract | r (all pairs) | same ranking |", "|---|---|---|---|---|"]
     for name, step, cpu, check in results:
@@ -160,7 +182,12 @@ def write_report(out: Path, args, results: list, reference_cpu: float, source) -
         for vector, v in check["per_vector"].items():
             lines.append(f"| {vector} | {v['mean']:.4f} | {v['reference']:.4f} | {v['gap']:+.4f} | {v['allowed']:.4f} "
                          f"| {v['ok']} | {v['r']:.3f} |")
-        lines.append(f"\nRanking (best first): {', '.join(check['ranking'])}.")
+        swaps = "; ".join(f"{a} / {b}" for a, b in check["swaps"]) or "none"
+        lines.append(f"\nRanking (best first): {', '.join(check['ranking'])}. Pairs ordered against the "
+                     f"reference: {swaps}.")
+    lines += ["", "## The reference", "", "| gain vector | mean J | SE |", "|---|---|---|"]
+    for vector, costs in reference.items():
+        lines.append(f"| {vector} | {costs.mean():.4f} | {costs.std(ddof=1) / np.sqrt(len(costs)):.4f} |")
     out.write_text("\n".join(lines) + "\n")
 
 

@@ -55,6 +55,12 @@ def test_contract_verdict_checks_means_correlation_and_ranking(contract):
     swapped = dict(close)
     swapped[names[1]], swapped[names[2]] = close[names[2]], close[names[1]]
     assert not contract.verdict(swapped, reference)["same_ranking"]
+    # Two vectors the reference does not tell apart (equal means): either order is the same ranking.
+    tied_reference = dict(reference)
+    tied_reference[names[2]] = reference[names[1]] + 0.001 * rng.standard_normal(32)
+    tied = dict(close)
+    tied[names[1]], tied[names[2]] = tied_reference[names[1]] + 0.004, tied_reference[names[2]] - 0.004
+    assert contract.verdict(tied, tied_reference)["same_ranking"]
 
 
 def test_contract_candidates_parse_and_bad_ones_exit_2(contract, capsys):

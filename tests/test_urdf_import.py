@@ -100,7 +100,7 @@ def test_class_method_and_continuous_joints_and_arguments(tmp_path):
     """`continuous` is the model's revolute joint; the arguments reach the ArmModel."""
     arm = paper_arm()
     text = urdf_string(arm).replace('type="revolute"', 'type="continuous"')
-    back = ArmModel.from_urdf(_written(tmp_path, text), clearance_mm=[0.1, 0.2, 0.3, 0.0, 0.5, 0.25],
+    back = from_urdf(_written(tmp_path, text), clearance_mm=[0.1, 0.2, 0.3, 0.0, 0.5, 0.25],
                               payload_kg=1.5, stiffness=2e4, damping=5.0, contact_law="flores")
     np.testing.assert_array_equal(back.origin_rpy, arm.origin_rpy)
     np.testing.assert_allclose(back.clearance, [1e-4, 2e-4, 3e-4, 0.0, 5e-4, 2.5e-4], rtol=1e-15)

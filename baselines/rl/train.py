@@ -53,6 +53,7 @@ import numpy as np
 
 from fj_gym.constants import PAPER_GAINS
 from fj_gym.envs import ENV_ID
+from fj_gym.task.warmup import warm_up
 
 from .algorithms import ALGORITHMS, UsageError, algorithm_class
 
@@ -462,6 +463,7 @@ def main(argv=None) -> int:
         if config.seed < 0:
             raise UsageError(f"--seed: expected a non-negative integer, got {config.seed}")
         _check_output_folder(Path(config.out))
+        warm_up(announce=lambda line: print(f"fj-train: {line}", file=sys.stderr, flush=True))
         summary = train(config)
     except UsageError as exc:
         print(f"fj-train: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -312,6 +312,8 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
     """
     from tqdm import tqdm
 
+    from ..task.warmup import warm_up
+
     started = time.perf_counter()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -327,6 +329,8 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
                desc="fj-bench", dynamic_ncols=True)
     _show_best(bar, best)
     if todo:
+        # Compile once here, not once per worker at the same time (workers load numba's cache).
+        warm_up(announce=bar.write if progress else None)
         if executor == "dask":
             client = dask_client if dask_client is not None else connect_dask(None, workers)
             results = _dask_results(todo, source, client)

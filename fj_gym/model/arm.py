@@ -247,9 +247,3 @@ class ArmModel:
     def to_urdf(self, path) -> str:
         from .urdf import write_urdf
         return write_urdf(self, path)
-
-    @classmethod
-    def from_urdf(cls, path, **kwargs) -> "ArmModel":
-        """An arm from a URDF's serial chain: `fj_gym.model.from_urdf` (same arguments)."""
-        from .urdf_import import from_urdf
-        return from_urdf(path, **kwargs)

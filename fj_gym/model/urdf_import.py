@@ -213,7 +213,12 @@ def _locked_motion(joint, position: float) -> np.ndarray:
 
 
 def _serial_chain(robot, locked: dict, tool_link: str | None) -> dict:
-    """ArmModel kinematic and inertial fields of the robot's serial chain, and what was merged."""
+    """ArmModel kinematic and inertial fields of the robot's serial chain, and what was merged.
+
+    Long: one walk from the root to the tool, checking each joint as it is met (so an error names
+    the joint or link where the chain stops being one this model holds) and merging fixed and
+    locked bodies on the way; split, the checks would need the walk's state passed around.
+    """
     links = {link.name: link for link in robot.links}
     joints = {joint.name: joint for joint in robot.joints}
     children: dict[str, list] = {name: [] for name in links}

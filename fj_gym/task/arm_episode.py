@@ -16,7 +16,7 @@ import numpy as np
 from ..control.backstepping import ControllerGains
 from ..sim.closed_loop import ClosedLoopTrajectory, pid_gain_matrix, simulate_closed_loop
 from ..sim.stepping import StepControl
-from .episode import DEFAULT_GAINS, DEFAULT_STEP, _baseline_from, score
+from .episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, _baseline_from, score
 from .metrics import CostWeights, EpisodeMetrics
 from .scenario import Reference, Scenario, desired_state, inverse_dynamics
 
@@ -32,7 +32,7 @@ def arm_reference(scenario: Scenario, nominal_arm) -> Reference:
     return Reference(*arrays)
 
 
-def run_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
+def run_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,
             step: StepControl = DEFAULT_STEP, reference: Reference | None = None) -> ClosedLoopTrajectory:
     """One closed-loop run of the scenario's task on `plant_arm`, the controller built on
     `nominal_arm`; pid_gains None runs without the PID loop."""
@@ -41,7 +41,7 @@ def run_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: C
                                 step, control_period=scenario.control_period_s)
 
 
-def arm_baseline(scenario: Scenario, plant_arm, nominal_arm, gains: ControllerGains = DEFAULT_GAINS,
+def arm_baseline(scenario: Scenario, plant_arm, nominal_arm, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,
                  step: StepControl = DEFAULT_STEP):
     """The `Baseline` that J is normalised by: the run without PID, and the tool path of the plant
     with ideal joints; None when the no-PID run diverges (then every run of it scores as diverged)."""
@@ -51,7 +51,7 @@ def arm_baseline(scenario: Scenario, plant_arm, nominal_arm, gains: ControllerGa
     return _baseline_from(scenario, untuned, ideal)
 
 
-def evaluate_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_GAINS,
+def evaluate_arm(scenario: Scenario, plant_arm, nominal_arm, pid_gains=None, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,
                  step: StepControl = DEFAULT_STEP, weights: CostWeights | None = None,
                  normalisation=...) -> tuple[EpisodeMetrics, ClosedLoopTrajectory]:
     """Metrics and cost J of one run on your arms, normalised by their own no-PID run. Never raises

@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT))
 
 from fj_gym.bench.runner import provenance  # noqa: E402
 from fj_gym.constants import PAPER_GAINS  # noqa: E402
-from fj_gym.sim.stepping import StepControl  # noqa: E402
+from fj_gym.sim.stepping import StepControl, named_step_control  # noqa: E402
 from fj_gym.task.episode import evaluate_many  # noqa: E402
 from fj_gym.task.scenario import make_scenario  # noqa: E402
 from fj_gym.task.scenario_sets import scenario_set  # noqa: E402
@@ -47,23 +47,6 @@ REFERENCE = StepControl(base_step=1e-5, max_level=6, atol_eccentricity=1e-10, at
 MEAN_TOLERANCE = 0.01
 SE_MULTIPLE = 2.0
 MIN_CORRELATION = 0.95
-
-
-def parse_candidate(text: str) -> tuple[str, StepControl]:
-    """'NAME=field:value,field:value' → (NAME, StepControl(...)); ValueError naming the problem."""
-    name, _, fields = text.partition("=")
-    if not name or not fields:
-        raise ValueError(f"--candidate: expected NAME=field:value,..., got {text!r}")
-    settings = {}
-    for item in fields.split(","):
-        key, _, value = item.partition(":")
-        if key not in StepControl.__dataclass_fields__:
-            raise ValueError(f"--candidate: {key!r} is not a StepControl field")
-        kind = type(getattr(StepControl(), key))
-        settings[key] = kind(float(value)) if kind is not str else value
-    step = StepControl(**settings)
-    step.units_per_period(make_scenario("paper").control_period_s)  # the base step must divide the tick
-    return name, step
 
 
 def costs_of(step: StepControl, draws: tuple, rows_path: Path, commit: str) -> tuple[dict, float]:
@@ -137,10 +120,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.draws < 3:
         parser.error(f"--draws: expected an integer >= 3, got {args.draws}")
+    period = make_scenario("paper").control_period_s
     try:
-        candidates = [("default", StepControl())] + [parse_candidate(text) for text in args.candidate]
+        candidates = [("default", StepControl())] + [named_step_control(text, period) for text in args.candidate]
     except (ValueError, TypeError) as error:
-        parser.error(str(error))
+        parser.error(f"--candidate {error}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     rows_path = out.with_suffix(".jsonl")

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from fj_gym.control.backstepping import ControllerGains
+from fj_gym.control.backstepping import DIAG_LYAPUNOV, DIAG_W1, DIAG_W2, DIAG_Z1, DIAG_Z2, ControllerGains
 from fj_gym.sim.closed_loop import BARRIER_BREACH, DIVERGENCE_CAUSES, pid_gain_matrix
 from fj_gym.sim.stepping import StepControl
 from fj_gym.task.episode import evaluate, run_scenario, torque_error
@@ -21,7 +21,7 @@ def test_ideal_joints_no_impact_barriers_and_lyapunov():
     gains = ControllerGains()
     traj = run_scenario(scenario, None, gains)
     assert not traj.diverged
-    z1, z2, lyapunov, w1, w2 = (traj.diagnostics[:, k] for k in (0, 1, 3, 4, 5))
+    z1, z2, lyapunov, w1, w2 = (traj.diagnostics[:, k] for k in (DIAG_Z1, DIAG_Z2, DIAG_LYAPUNOV, DIAG_W1, DIAG_W2))
     # Barriers hold throughout, with margin.
     assert z1.max() < 0.1 * gains.b1 and z2.max() < 0.1 * gains.b2
     assert traj.barrier_violations == 0

@@ -13,10 +13,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SEARCHED = ("fj_gym", "optimizers", "baselines", "scripts")
 MAX_LINES = 100
-#: long functions in files another branch owns (the simulator's), to be given their reason there
-NOT_YET = {("fj_gym/dynamics/clearance_rnea.py", "clearance_rnea_into"),
-           ("fj_gym/dynamics/journal.py", "simulate_impact"),
-           ("fj_gym/integrators/genalpha.py", "genalpha_step")}
 
 
 def long_without_reason(source: str) -> list[tuple[str, int]]:
@@ -33,8 +29,7 @@ def long_without_reason(source: str) -> list[tuple[str, int]]:
 def test_long_functions_say_why():
     found = [f"{path.relative_to(ROOT)}: {name} ({lines} lines)"
              for folder in SEARCHED for path in sorted((ROOT / folder).rglob("*.py"))
-             for name, lines in long_without_reason(path.read_text())
-             if (path.relative_to(ROOT).as_posix(), name) not in NOT_YET]
+             for name, lines in long_without_reason(path.read_text())]
     assert not found, f"over {MAX_LINES} lines without a 'Long:' reason in the docstring:\n" + "\n".join(found)
 
 

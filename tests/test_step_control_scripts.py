@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from conftest import load_script
 
+from fj_gym.sim.stepping import StepControl, named_step_control
+
 
 @pytest.fixture(scope="module")
 def scan():
@@ -63,13 +65,23 @@ def test_contract_verdict_checks_means_correlation_and_ranking(contract):
     assert contract.verdict(tied, tied_reference)["same_ranking"]
 
 
-def test_contract_candidates_parse_and_bad_ones_exit_2(contract, capsys):
-    name, step = contract.parse_candidate("coarse=base_step:2.5e-4,newton_tol:1e-6,max_level:7")
-    assert name == "coarse" and step.base_step == 2.5e-4 and step.newton_tol == 1e-6 and step.max_level == 7
-    for text, message in (("nofields", "NAME=field"), ("x=bogus:1", "'bogus'"), ("x=base_step:3e-4", "multiple")):
+def test_step_controls_parse_from_text_and_bad_ones_exit_2(contract, capsys):
+    name, step = named_step_control("coarse=base_step:2.5e-4,newton_tol:1e-6,max_level:7", 1e-3)
+    assert name == "coarse" and step == StepControl(base_step=2.5e-4, newton_tol=1e-6, max_level=7)
+    for text, message in (("nofields", "NAME=field"), ("x=bogus:1", "'bogus'"), ("x=base_step:3e-4", "multiple"),
+                          ("x=max_level:seven", "not a number")):
         with pytest.raises(SystemExit) as raised:
             contract.main(["--candidate", text])
         assert raised.value.code == 2 and message in capsys.readouterr().err
     with pytest.raises(SystemExit) as raised:
         contract.main(["--draws", "2"])
     assert raised.value.code == 2 and "--draws" in capsys.readouterr().err
+
+
+def test_step_speed_runs_and_reports_ratios_against_the_default(tmp_path):
+    speed = load_script("step_speed")
+    out = tmp_path / "speed.md"
+    assert speed.main(["--rounds", "1", "--candidate", "coarse=base_step:2.5e-4", "--out", str(out)]) == 0
+    rows = [line for line in out.read_text().splitlines() if line.startswith("| default") or
+            line.startswith("| coarse")]
+    assert len(rows) == 2 and "| 1.00× |" in rows[0]

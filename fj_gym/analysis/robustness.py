@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..constants import N_JOINTS
-from ..control.backstepping import ControllerGains
+from ..control.backstepping import DIAG_W1, DIAG_W2, ControllerGains
 from ..sim.closed_loop import ClosedLoopTrajectory, simulate_closed_loop
 from ..task.scenario import Reference, Scenario, inverse_dynamics, reference
 
@@ -78,8 +78,8 @@ def adaptive_vs_frozen(scenario: Scenario, error: ModelError, gains: ControllerG
     frozen = run_with_model_error(scenario, error, replace(gains, adapt=False), pid_gains)
     return {"adaptive_rms": tracking_rms(adaptive), "frozen_rms": tracking_rms(frozen),
             "adaptive_diverged": adaptive.diverged, "frozen_diverged": frozen.diverged,
-            "adaptive_max_w1": float(adaptive.diagnostics[:, 4].max()),
-            "adaptive_max_w2": float(adaptive.diagnostics[:, 5].max())}
+            "adaptive_max_w1": float(adaptive.diagnostics[:, DIAG_W1].max()),
+            "adaptive_max_w2": float(adaptive.diagnostics[:, DIAG_W2].max())}
 
 
 __all__ = ["ModelError", "nominal_reference", "tracking_rms", "run_with_model_error", "adaptive_vs_frozen"]

@@ -190,6 +190,12 @@ def initial_controller_state() -> np.ndarray:
     return np.zeros(STATE_SIZE)
 
 
+
+# The diagnostics a control tick writes, by column: ‖z₁‖ [rad], ‖z₂‖ [rad/s], ‖z₃‖ [A], the
+# Lyapunov function V [-], the RBF weight norms ‖Ŵ₁‖ and ‖Ŵ₂‖, and the barrier-breach flag.
+DIAG_Z1, DIAG_Z2, DIAG_Z3, DIAG_LYAPUNOV, DIAG_W1, DIAG_W2, DIAG_BARRIER = range(7)
+N_DIAGNOSTICS = 7
+
 @njit(cache=True)
 def rbf_features(accel_scaled, rate_scaled, width, out):
     """Gaussian basis on a 5x5 grid over [−1, 1]² of (ẍ_d/a_ref, q̇/v_ref), then the bias unit 1
@@ -365,10 +371,10 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
     for k in range(6 * N_BASIS):
         w1 += state[W1_AT + k] ** 2
         w2 += state[W2_AT + k] ** 2
-    diagnostics[0] = np.sqrt(n1)
-    diagnostics[1] = np.sqrt(n2)
-    diagnostics[2] = np.sqrt(np.sum(z3 * z3))
-    diagnostics[3] = lyapunov
-    diagnostics[4] = np.sqrt(w1)
-    diagnostics[5] = np.sqrt(w2)
-    diagnostics[6] = barrier
+    diagnostics[DIAG_Z1] = np.sqrt(n1)
+    diagnostics[DIAG_Z2] = np.sqrt(n2)
+    diagnostics[DIAG_Z3] = np.sqrt(np.sum(z3 * z3))
+    diagnostics[DIAG_LYAPUNOV] = lyapunov
+    diagnostics[DIAG_W1] = np.sqrt(w1)
+    diagnostics[DIAG_W2] = np.sqrt(w2)
+    diagnostics[DIAG_BARRIER] = barrier

@@ -79,6 +79,10 @@ def clearance_rnea_into(chain, rev_index, ecc_index, ecc_directions, ws, q, qd, 
     means no tool force. ws is the chain's workspace (`make_workspace`); rows
     0..J−1 of its rotation, origin and wrench arrays are overwritten.
     Allocates nothing.
+
+    Long: one forward and one backward pass over the links, with the eccentricity bodies folded
+    in on the way; it runs in every residual evaluation and keeps the motion in scalar locals
+    (it allocates nothing), which a split would have to pass through calls or scratch arrays.
     """
     axis, rot_fix, pos_fix = chain.axis, chain.rot_fix, chain.pos_fix
     mass, com, inertia = chain.mass, chain.com, chain.inertia

@@ -260,6 +260,10 @@ def simulate_impact(mass: float, stiffness: float, restitution: float, approach_
                     history_capacity: int | None = None) -> ImpactResult:
     """Integrate one journal–bearing impact with `advance` and measure it.
 
+    Long: the set-up of the single-journal system, the stepping loop and the measurement of
+    the impact (onset, peak, separation, restitution) share the loop's state; they are one
+    validation experiment, kept in one place so that it reads as one.
+
     Start: e = (c − gap)·d, ė = approach_speed·d (radially outward along the
     unit direction d), journal in free flight; gap defaults to
     0.37·approach_speed·base_step so the onset falls inside a base step.

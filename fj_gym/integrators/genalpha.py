@@ -209,6 +209,11 @@ def genalpha_step(system, coeffs, t_new, h, x, v, acc, a_var, newton_tol, max_it
     (`advance` records it), the linear extrapolation
     ẍ_n + (h/h_prev)(ẍ_n − ẍ_{n−1}). The predictor is only Newton's starting
     point; the converged step satisfies the same tolerance either way.
+
+    Long: the Newton loop with its factor reuse, stopping rules and damping is one iteration
+    whose branches share the iterate and the contraction history; it is inlined into `advance`
+    (a compiled call passing the system costs ~0.2 µs per step), so splitting it would only
+    add calls on the hottest path.
     """
     alpha_m, alpha_f, beta, gamma = coeffs[0], coeffs[1], coeffs[2], coeffs[3]
     n = x.shape[0]

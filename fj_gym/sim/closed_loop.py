@@ -17,7 +17,8 @@ import numba
 import numpy as np
 from numba import njit, prange, typed
 
-from ..control.backstepping import ControllerGains, controller_step, initial_controller_state, make_nominal_model
+from ..control.backstepping import (DIAG_BARRIER, DIAG_W1, DIAG_W2, N_DIAGNOSTICS, ControllerGains, controller_step,
+                                    initial_controller_state, make_nominal_model)
 from ..dynamics.arm_system import (VOLTAGE_INPUT, drive_links, make_arm_system, normal_forces_into, spring_torque,
                                    tool_position)
 from ..integrators.genalpha import (INFO_FACTORIZATIONS, N_STATS, STAT_NEWTON_ITERATIONS, STAT_REJECTED,
@@ -28,14 +29,14 @@ from .stepping import StepControl, positive_period, whole_multiple
 DIVERGENCE_LIMIT_RAD = 1.0  # |q − x_d| beyond this ends the episode as diverged
 BARRIER_BREACH_TICKS = 100  # a barrier violated this many ticks in a row is unrecoverable
 WEIGHT_LIMIT = 1e8          # an RBF weight norm beyond this is an exploding adaptation
-N_DIAGNOSTICS = 7
 
 
 @dataclass
 class ClosedLoopTrajectory:
     """Decimated closed-loop output (time axis first). Units: rad, rad/s, N·m, V, A, N, m.
 
-    diagnostics columns: ‖z₁‖ [rad], ‖z₂‖ [rad/s], ‖z₃‖ [A], V [-], ‖Ŵ₁‖, ‖Ŵ₂‖, barrier flag.
+    diagnostics columns (DIAG_* of control.backstepping): ‖z₁‖ [rad], ‖z₂‖ [rad/s], ‖z₃‖ [A], V [-], ‖Ŵ₁‖,
+    ‖Ŵ₂‖, barrier flag.
     diverged_cause: why a diverged run ended, one of DIVERGENCE_CAUSES ("" if it did not).
     steps, rejected_steps, newton_iterations, factorizations: the integrator's work; rescued_steps:
     finest steps whose Newton iteration failed and that the failure path (`rescue_step`) finished.
@@ -150,8 +151,8 @@ def advance_loop(system, nominal, gains, pid_gains, pid_on, state, tick_end):
                 finite = False
             elif err > worst:
                 worst = err
-        counters[BREACH] = counters[BREACH] + 1 if diag[6] > 0.0 else 0
-        weights_ok = diag[4] <= WEIGHT_LIMIT and diag[5] <= WEIGHT_LIMIT  # False for NaN too
+        counters[BREACH] = counters[BREACH] + 1 if diag[DIAG_BARRIER] > 0.0 else 0
+        weights_ok = diag[DIAG_W1] <= WEIGHT_LIMIT and diag[DIAG_W2] <= WEIGHT_LIMIT  # False for NaN too
         if not finite:
             return _diverge(state, tick * dt, NON_FINITE)
         if worst > state.reals[DIVERGENCE]:
@@ -394,7 +395,7 @@ def trajectory(episode: Episode, wall_s: float = float("nan")) -> ClosedLoopTraj
         voltage=state.out_voltage[:row].copy(), current=state.out_current[:row].copy(),
         normal_force=state.out_force[:row].copy(), tool_position=state.out_tool[:row].copy(), diagnostics=diags,
         contact_events=latches.contact_events.copy(), contact_onsets=latches.event_log[:count].copy(),
-        peak_contact_force=latches.peak_force.copy(), barrier_violations=int(diags[:, 6].sum()),
+        peak_contact_force=latches.peak_force.copy(), barrier_violations=int(diags[:, DIAG_BARRIER].sum()),
         diverged=episode.diverged, diverged_at_s=episode.diverged_at_s, diverged_cause=episode.diverged_cause,
         steps=int(state.stats[STAT_STEPS]), rejected_steps=int(state.stats[STAT_REJECTED]), wall_s=wall_s,
         newton_iterations=int(state.stats[STAT_NEWTON_ITERATIONS]),

@@ -77,6 +77,27 @@ class StepControl:
         unit = self.base_step / (1 << int(self.max_level))
         return steps << self.max_level, unit
 
+    @classmethod
+    def from_text(cls, text: str, control_period: float | None = None) -> "StepControl":
+        """A StepControl from 'field:value,field:value' (the scripts' --candidate syntax), e.g.
+        'base_step:2.5e-4,newton_tol:1e-6'; a ValueError names an unknown field or a bad value.
+        With control_period [s], the base step must also divide it."""
+        settings = {}
+        defaults = cls()
+        for item in text.split(","):
+            key, _, value = item.partition(":")
+            if key not in cls.__dataclass_fields__ or not value:
+                raise ValueError(f"{key!r} is not a StepControl field (or has no value after ':')")
+            kind = type(getattr(defaults, key))
+            try:
+                settings[key] = value if kind is str else kind(float(value))
+            except ValueError:
+                raise ValueError(f"StepControl.{key}: {value!r} is not a number") from None
+        step = cls(**settings)
+        if control_period is not None:
+            step.units_per_period(control_period)
+        return step
+
     def error_weights(self, system) -> np.ndarray:
         """Per-coordinate absolute tolerances (inf = not error-controlled)."""
         n_link = system.parameters.chain.parent.shape[0]
@@ -88,3 +109,14 @@ class StepControl:
                 if index >= 0:
                     weights[index] = self.atol_eccentricity
         return weights
+
+
+def named_step_control(text: str, control_period: float | None = None) -> tuple[str, StepControl]:
+    """'NAME=field:value,...' → (NAME, StepControl.from_text(...)): the scripts' --candidate syntax."""
+    name, _, fields = text.partition("=")
+    if not name or not fields:
+        raise ValueError(f"expected NAME=field:value,..., got {text!r}")
+    try:
+        return name, StepControl.from_text(fields, control_period)
+    except ValueError as error:
+        raise ValueError(f"{name}: {error}") from None

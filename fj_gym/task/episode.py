@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import N_JOINTS
-from ..control.backstepping import ControllerGains
+from ..control.backstepping import DIAG_Z1, DIAG_Z2, ControllerGains
 from ..sim.closed_loop import (ClosedLoopTrajectory, Episode, make_episode, pid_gain_matrix, run_episodes,
                                simulate_closed_loop, trajectory)
 from ..sim.stepping import StepControl
@@ -153,8 +153,8 @@ def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baselin
         barrier_violations=traj.barrier_violations, peak_contact_force_N=traj.peak_contact_force,
         contact_events=traj.contact_events, energy_J=electrical_energy(traj.voltage, traj.current, traj.t),
         diverged=bool(reason), diverged_reason=reason,
-        extra={"wall_s": traj.wall_s, "steps": traj.steps, "max_z1_rad": float(traj.diagnostics[:, 0].max()),
-               "max_z2_rad_s": float(traj.diagnostics[:, 1].max())})
+        extra={"wall_s": traj.wall_s, "steps": traj.steps, "max_z1_rad": float(traj.diagnostics[:, DIAG_Z1].max()),
+               "max_z2_rad_s": float(traj.diagnostics[:, DIAG_Z2].max())})
 
 
 def evaluate(scenario: Scenario, pid_gains=None, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS,

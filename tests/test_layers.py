@@ -54,7 +54,7 @@ LAYERS = [
     ("control", ["fj_gym.control"]),  # the control law
     ("sim", ["fj_gym.sim"]),  # open loop and the compiled closed loop
     ("task", ["fj_gym.task"]),  # scenarios, scenario sets, episodes, metrics and cost, reference points
-    ("analysis", ["fj_gym.analysis", "fj_gym.reference"]),  # modal, robustness, PID scales; Radau
+    ("analysis", ["fj_gym.analysis", "fj_gym.radau"]),  # modal, robustness, PID scales; the Radau solution
     ("envs", ["fj_gym.envs"]),
     # The fj_gym package itself registers the env and exposes TuningProblem.
     ("tuning", ["fj_gym.tuning", "fj_gym"]),

@@ -6,7 +6,7 @@ import pytest
 
 from fj_gym.constants import DEMO_VOLTAGE_STEP
 from fj_gym.presets import paper_arm
-from fj_gym.reference.radau import simulate_radau
+from fj_gym.radau.radau import simulate_radau
 from fj_gym.sim import seated_state, simulate_open_loop
 
 pytestmark = pytest.mark.slow

@@ -101,7 +101,7 @@ def measure_closed_loop(repeats: int = 3) -> dict:
 def measure_naive(window: float = NAIVE_WINDOW_S) -> dict:
     """Run in a subprocess with NUMBA_DISABLE_JIT=1."""
     from ..presets import paper_arm
-    from ..reference.radau import simulate_radau
+    from ..radau.radau import simulate_radau
 
     arm = paper_arm()
     voltage = _scenario_voltage(arm)

@@ -1,1 +1,0 @@
-"""Independent reference solutions used by the tests and benchmarks."""

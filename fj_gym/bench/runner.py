@@ -8,6 +8,7 @@ the parent process alone writes results.
 """
 from __future__ import annotations
 
+import ctypes
 import inspect
 import json
 import multiprocessing
@@ -15,6 +16,8 @@ import os
 import platform
 import signal
 import subprocess
+import sys
+import threading
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -31,6 +34,10 @@ from .storage import RunStore, cell_key, read_runs
 
 #: how long a Dask scheduler address has to answer [s]
 DASK_CONNECT_TIMEOUT_S = 3
+#: how often a pool worker checks that the process that started it is still its parent [s]
+PARENT_POLL_S = 1.0
+#: Linux prctl option: the signal a process gets when the thread that started it dies
+_PR_SET_PDEATHSIG = 1
 VERSIONED_PACKAGES = ("fj-gym", "numpy", "scipy", "numba", "gymnasium", "cma", "optuna")
 
 
@@ -246,9 +253,11 @@ class RunSummary:
     wall_s: float
 
 
-def _init_process_worker(threads: int) -> None:
+def _init_process_worker(threads: int, parent_pid: int | None = None, death_signal: bool = False) -> None:
     # Ctrl-C is the parent's to handle: it stops the workers itself (see _process_results).
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent_pid is not None:
+        _end_with_parent(parent_pid, death_signal)
     # Workers share the cores: each uses its share of numba's threads. set_num_threads masks the
     # launched pool; changing NUMBA_NUM_THREADS itself after launch makes numba refuse to reload
     # its configuration ("Cannot set NUMBA_NUM_THREADS ...") at the first compiled call.
@@ -260,11 +269,53 @@ def _init_process_worker(threads: int) -> None:
         pass
 
 
+def _end_with_parent(parent_pid: int, death_signal: bool) -> None:
+    """Make this pool worker end when ``parent_pid`` (the run) ends, on ``kill -9`` too.
+
+    A worker whose parent dies would otherwise finish its cell for nobody and then wait
+    on the call queue for ever (it holds that queue's write end itself, so it never sees
+    end-of-file). Two guards: on Linux, when ``death_signal`` (the parent started the
+    workers from its main thread), the kernel sends SIGKILL at once (prctl
+    PR_SET_PDEATHSIG; it fires when the *thread* that started the process ends, so it
+    is not used for workers started from another thread); everywhere, a daemon thread
+    calls ``os._exit`` within PARENT_POLL_S once the parent is no longer this process's
+    parent (an orphan is re-parented to init or a subreaper). The thread needs the GIL,
+    so it can be late behind compiled code that holds it; the signal cannot.
+    """
+    if death_signal:
+        _set_parent_death_signal(signal.SIGKILL)
+    if os.getppid() != parent_pid:  # the parent died before the guards were in place
+        os._exit(1)
+    threading.Thread(target=_exit_when_orphaned, args=(parent_pid,), name="fj-bench-parent-watch",
+                     daemon=True).start()
+
+
+def _set_parent_death_signal(signum: int) -> bool:
+    """Linux: ask for ``signum`` when the parent thread ends; False where that is not available."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signum), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
+
+
 def _process_results(cells, source, workers):
     threads = max(1, (os.cpu_count() or 1) // workers)
     context = multiprocessing.get_context("spawn")  # no forked numba/OpenMP state
+    # Workers end with this process (_end_with_parent). CPython 3.11 starts them in submit(), in this
+    # thread, not in the pool's management thread (that one respawns only with max_tasks_per_child):
+    # the parent-death signal, which fires when the starting thread ends, is safe from the main thread only.
+    death_signal = threading.current_thread() is threading.main_thread()
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_process_worker,
-                               initargs=(threads,))
+                               initargs=(threads, os.getpid(), death_signal))
     finished = False
     try:
         futures = {pool.submit(run_cell, cell, source): cell for cell in cells}

@@ -1,4 +1,9 @@
-"""A killed `fj-bench run` leaves nothing running: its pool workers end with it, on `kill -9` too."""
+"""A killed `fj-bench run` leaves nothing running: its workers end with it, on `kill -9` too.
+
+Process pool: `runner._end_with_parent` (parent-death signal and a watchdog thread).
+Dask LocalCluster: its worker processes exit by themselves when the pipe from their
+parent closes (`distributed.process.AsyncProcess`); the second case keeps that so.
+"""
 from __future__ import annotations
 
 import os
@@ -9,6 +14,7 @@ import time
 from pathlib import Path
 
 import psutil
+import pytest
 
 from fj_gym.bench import plans
 from fj_gym.bench.storage import RUNS_FILE
@@ -30,7 +36,7 @@ def _alive(process: psutil.Process) -> bool:
 
 
 def _pool_workers(parent: psutil.Process) -> list[psutil.Process]:
-    """The parent's spawned multiprocessing children (not its resource tracker)."""
+    """The parent's spawned multiprocessing children (pool or Dask workers; not the resource tracker)."""
     found = []
     for child in parent.children(recursive=True):
         try:
@@ -41,15 +47,16 @@ def _pool_workers(parent: psutil.Process) -> list[psutil.Process]:
     return found
 
 
-def _start_run(out: Path) -> subprocess.Popen:
+def _start_run(out: Path, executor: str) -> subprocess.Popen:
     """A 2-worker run of two ~40-s tuner cells (and two reference cells first), in its own session."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.pop(plans.PLUGINS_ENV, None)
     command = [sys.executable, "-m", "fj_gym.bench", "run", "toy", "--scenarios", "toy-slow", "--tuners", "random",
                "--seeds", "2", "--budget", str(BUDGET), "--workers", "2", "--out", str(out), "--no-progress",
-               "--no-report"]
-    return subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+               "--no-report", "--executor", executor]
+    with open(out / "stderr.txt", "wb") as stderr:  # a file, not a pipe nobody reads while it runs
+        return subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=stderr,
+                                start_new_session=True)
 
 
 def _wait_until_workers_busy(run: subprocess.Popen, out: Path) -> psutil.Process:
@@ -60,7 +67,7 @@ def _wait_until_workers_busy(run: subprocess.Popen, out: Path) -> psutil.Process
     # The two reference cells come first and take milliseconds: once their rows are written, each
     # worker has started (its initializer ran) and one of the two tuner cells is on each.
     while len(_pool_workers(parent)) < 2 or not runs.exists() or len(runs.read_bytes().splitlines()) < 2:
-        assert run.poll() is None, f"the run ended early: {run.stderr.read().decode()[-2000:]}"
+        assert run.poll() is None, f"the run ended early: {(out / 'stderr.txt').read_text()[-2000:]}"
         assert time.monotonic() < deadline, "no two busy workers within 240 s"
         time.sleep(0.1)
     return parent
@@ -73,8 +80,11 @@ def _describe(process: psutil.Process) -> str:
         return f"{process.pid} (gone)"
 
 
-def test_sigkill_of_a_run_leaves_no_worker_alive(tmp_path):
-    run = _start_run(tmp_path)
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_sigkill_of_a_run_leaves_no_worker_alive(tmp_path, executor):
+    if executor == "dask":
+        pytest.importorskip("dask.distributed")
+    run = _start_run(tmp_path, executor)
     descendants: list[psutil.Process] = []
     try:
         parent = _wait_until_workers_busy(run, tmp_path)

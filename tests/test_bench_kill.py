@@ -109,3 +109,51 @@ def test_sigkill_of_a_run_leaves_no_worker_alive(tmp_path, executor):
         except (ProcessLookupError, PermissionError):
             pass
         run.wait(timeout=10)
+
+
+#: a stand-in worker: puts the guard in place without the parent-death signal, says so, then idles
+_ORPHAN = """
+import sys, time
+from pathlib import Path
+from fj_gym.bench.runner import _end_with_parent
+_end_with_parent(int(sys.argv[1]), death_signal=False)
+Path(sys.argv[2]).touch()
+time.sleep(120)
+"""
+#: its parent: starts it and waits to be killed
+_PARENT = """
+import os, subprocess, sys, time
+subprocess.Popen([sys.executable, "-c", sys.argv[1], str(os.getpid()), sys.argv[2]])
+time.sleep(120)
+"""
+
+
+def test_watchdog_alone_ends_a_worker_whose_parent_died(tmp_path):
+    """The portable guard (no prctl, as off Linux or for workers started off the main thread)."""
+    from fj_gym.bench.runner import PARENT_POLL_S
+
+    ready = tmp_path / "guarded"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    parent = subprocess.Popen([sys.executable, "-c", _PARENT, _ORPHAN, str(ready)], cwd=ROOT, env=env,
+                              start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not ready.exists():
+            assert parent.poll() is None and time.monotonic() < deadline, "the stand-in worker did not start"
+            time.sleep(0.05)
+        (worker,) = psutil.Process(parent.pid).children()
+        killed = time.monotonic()
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=10)
+        while _alive(worker) and time.monotonic() - killed < GONE_WITHIN_S:
+            time.sleep(0.05)
+        assert not _alive(worker), f"the orphan lived {GONE_WITHIN_S} s"
+        took = time.monotonic() - killed
+        print(f"the orphan ended {took:.2f} s after kill -9 of its parent")
+        assert took < PARENT_POLL_S + 5
+    finally:
+        try:
+            os.killpg(parent.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        parent.wait(timeout=10)

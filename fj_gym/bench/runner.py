@@ -4,7 +4,9 @@ A cell is one (tuner, scenario, seed, budget); `run_cell` is a pure function
 of it (same cell, same row, apart from wall times), which is what makes 1 vs
 N workers and process pool vs Dask give the same rows. Executors are
 `concurrent.futures.ProcessPoolExecutor` (default) and `dask.distributed`;
-the parent process alone writes results.
+the parent process alone writes results. Workers end with the parent, on
+``kill -9`` too: pool workers by `_end_with_parent`, the worker processes of
+an own LocalCluster by dask's own parent pipe.
 """
 from __future__ import annotations
 

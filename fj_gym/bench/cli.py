@@ -6,6 +6,7 @@
                  [--out DIR] [--executor {process,dask}] [--dask-scheduler ADDRESS]
     fj-bench report DIR
     fj-bench paper [--out results/paper] [--gains Kp,Ki,Kd] [--afsa-budget N] [--afsa-tries N] [--quick]
+                   [--pid-form {scaled,raw}] [--pid-reference {demand,pre}]
 
 Bad input gets one line on stderr and exit status 2, never a traceback.
 """
@@ -56,6 +57,10 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--afsa-budget", type=int, help="evaluations of the Fig 7 AFSA run (default 1200; 12 with --quick)")
     paper.add_argument("--afsa-tries", type=int, help="prey tries of the Fig 7 AFSA (default 3; the paper gives none)")
     paper.add_argument("--quick", action="store_true", help="the 1-s `short` task and a tiny AFSA budget (tests)")
+    paper.add_argument("--pid-form", help="the controller's PID form: scaled (default) or raw (the paper's "
+                                          "κ(Kp e + Ki Σe + Kd Δe))")
+    paper.add_argument("--pid-reference", help="the PID's torque error: demand (default, τ_d − τ_s) or pre "
+                                               "(the paper's τ_pre − τ_s)")
     return parser
 
 
@@ -176,27 +181,41 @@ def command_report(args) -> int:
     return 0
 
 
+def _choice(value, option: str, allowed):
+    if value is not None and value not in allowed:
+        raise UsageError(f"{option} {value!r}: expected one of {', '.join(allowed)}")
+    return value
+
+
 def command_paper(args) -> int:
+    from ..control.backstepping import PID_FORMS, PID_REFERENCES
     from . import paper
 
     _positive(args.afsa_budget, "--afsa-budget")
     _positive(args.afsa_tries, "--afsa-tries")
+    _choice(args.pid_form, "--pid-form", PID_FORMS)
+    _choice(args.pid_reference, "--pid-reference", PID_REFERENCES)
+    controller = paper.controller_form(args.pid_form, args.pid_reference)
     if args.gains is not None:
         try:
             gains, source = paper.parse_gains(args.gains), "--gains"
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     else:
-        gains, source = paper.default_gains()
+        gains, source = paper.default_gains(controller=controller)
     out = _writable_folder(Path(args.out))
     command = "fj-bench paper" + (f" --out {args.out}" if args.out != str(Path("results") / "paper") else "") \
         + (f" --gains {args.gains}" if args.gains else "") \
         + (f" --afsa-budget {args.afsa_budget}" if args.afsa_budget else "") \
-        + (f" --afsa-tries {args.afsa_tries}" if args.afsa_tries else "") + (" --quick" if args.quick else "")
+        + (f" --afsa-tries {args.afsa_tries}" if args.afsa_tries else "") + (" --quick" if args.quick else "") \
+        + (f" --pid-form {args.pid_form}" if args.pid_form else "") \
+        + (f" --pid-reference {args.pid_reference}" if args.pid_reference else "")
     log = lambda text: print(text, file=sys.stderr)  # noqa: E731 - progress on stderr, the file list on stdout
-    log(f"fj-bench paper: tuned gains {gains} from {source}")
+    log(f"fj-bench paper: tuned gains {gains} from {source}; PID form {controller.pid_form!r}, "
+        f"reference {controller.pid_reference!r}")
     files = paper.build_paper_report(out, gains, source, quick=args.quick, afsa_budget=args.afsa_budget,
-                                     afsa_tries=args.afsa_tries or paper.DEFAULT_AFSA_TRIES, command=command, log=log)
+                                     afsa_tries=args.afsa_tries or paper.DEFAULT_AFSA_TRIES, command=command, log=log,
+                                     pid_form=controller.pid_form, pid_reference=controller.pid_reference)
     for path in files:
         print(path)
     return 0

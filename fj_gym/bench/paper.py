@@ -1,6 +1,7 @@
 """`fj-bench paper`: this model beside each figure and table of the source paper.
 
     fj-bench paper [--out results/paper] [--gains Kp,Ki,Kd] [--afsa-budget N] [--afsa-tries N] [--quick]
+                   [--pid-form {scaled,raw}] [--pid-reference {demand,pre}]
 
 Writes, in --out:
 
@@ -17,7 +18,12 @@ Writes, in --out:
 
 Every simulated run is the `paper` task (c = 0.25 mm in every joint unless the
 figure sweeps it; impact at 3 s of 5 s); `--quick` swaps in the 1-s `short`
-task and a tiny AFSA budget, for tests.
+task and a tiny AFSA budget, for tests. `--pid-form raw --pid-reference pre` runs
+every simulated run (the recorded runs and the Fig 7 AFSA objective) with the
+paper's PID form, u = κ(Kp e + Ki Σe + Kd Δe) on e = τ_pre − τ_s, instead of the
+default scaled form on e = τ_d − τ_s; without --gains the tuned gains are then
+the paper's (10, 23, 25), since the study's tuned gains belong to the default form.
+Each J is normalised by the same no-PID run whatever the form.
 
 The runs are simulated in `fj_gym.bench.paper_runs`, drawn in `fj_gym.bench.paper_plots`;
 this module writes the files.
@@ -52,11 +58,36 @@ PAPER_TABLE2_DEFORMATION_MM = (7.03, 7.13, 7.40, 7.56, 7.77, 7.89)
 
 
 # ------------------------------------------------------------------ gains
-def default_gains(study_file: Path = STUDY_FILE) -> tuple[tuple[float, float, float], str]:
+def controller_form(pid_form: str | None = None, pid_reference: str | None = None):
+    """The `ControllerGains` of every run of the report: the default, in `pid_form` and
+    `pid_reference` where given (the env's keywords; ValueError naming the keyword and the allowed
+    values)."""
+    from ..envs.options import controller_gains
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS
+
+    return controller_gains(DEFAULT_CONTROLLER_GAINS.pid_form if pid_form is None else pid_form,
+                            DEFAULT_CONTROLLER_GAINS.pid_reference if pid_reference is None else pid_reference)
+
+
+def is_default_form(controller) -> bool:
+    """True when `controller` has the default PID form and error reference."""
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS
+
+    return (controller.pid_form, controller.pid_reference) == (DEFAULT_CONTROLLER_GAINS.pid_form,
+                                                               DEFAULT_CONTROLLER_GAINS.pid_reference)
+
+
+def default_gains(study_file: Path = STUDY_FILE, controller=None) -> tuple[tuple[float, float, float], str]:
     """The tuned (Kp, Ki, Kd): the "best (refined)" row of the problem study if present, else the paper's.
 
-    Returns (gains, where they came from) — the second item is quoted in README.md.
+    The study tunes the default PID form: with another `controller` form (e.g. the paper's raw
+    form) they are the paper's (10, 23, 25). Returns (gains, where they came from) — the second
+    item is quoted in README.md.
     """
+    if controller is not None and not is_default_form(controller):
+        return tuple(float(g) for g in PAPER_GAINS), (f"the paper's (10, 23, 25) ({study_file} tunes the default "
+                                                      f"PID form, not pid_form={controller.pid_form!r}, "
+                                                      f"pid_reference={controller.pid_reference!r})")
     try:
         text = Path(study_file).read_text()
     except OSError:
@@ -111,25 +142,27 @@ def _write_csv(path: Path, header: list, rows: list, command: str) -> None:
 
 def build_paper_report(out: Path, gains=None, gains_source: str | None = None, quick: bool = False,
                        afsa_budget: int | None = None, afsa_tries: int = DEFAULT_AFSA_TRIES, seed: int = 0, command: str = REBUILD_COMMAND,
-                       log=print) -> list[Path]:
+                       log=print, pid_form: str | None = None, pid_reference: str | None = None) -> list[Path]:
     """Simulate everything and write the figures, tables and README.md into `out`. Returns the files.
 
     Long: one pass through the paper's items in the order of the README it writes (the recorded
     runs, Fig 3/10, Fig 9, Tables 2 and 4, Fig 7), each writing its file from the runs before it;
     the simulating is `paper_runs`, the drawing `paper_plots`.
 
-    gains: the tuned shared (Kp, Ki, Kd) (default `default_gains()`); quick: the `short` task
-    and QUICK_AFSA_BUDGET instead of `paper` and DEFAULT_AFSA_BUDGET.
+    gains: the tuned shared (Kp, Ki, Kd) (default `default_gains(controller=...)`); quick: the
+    `short` task and QUICK_AFSA_BUDGET instead of `paper` and DEFAULT_AFSA_BUDGET; pid_form,
+    pid_reference: the controller's PID form for every run (`controller_form`; None: the default).
     """
     from ..analysis.modal import PAPER_TABLE2_HZ, modal_analysis
     from ..constants import DEMO_POSE
     from ..task.scenario import make_scenario, sweep_scenario_name
 
     started = time.perf_counter()
+    controller = controller_form(pid_form, pid_reference)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if gains is None:
-        gains, gains_source = default_gains()
+        gains, gains_source = default_gains(controller=controller)
     gains = tuple(float(g) for g in gains)
     gains_source = gains_source or "--gains"
     base_name = "short" if quick else "paper"
@@ -145,7 +178,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
         for clearance in (0.0, *FIGURE_CLEARANCES_MM):
             cases.append((f"c = {clearance:g} mm, {tag}", scenario(clearance), pid))
     log(f"fj-bench paper: simulating {len(cases)} closed-loop runs of `{base_name}` ...")
-    runs = run_recorded(cases)
+    runs = run_recorded(cases, controller)
     n = 1 + len(FIGURE_CLEARANCES_MM)
     untuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[:n]))
     tuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[n:]))
@@ -240,7 +273,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 
     # Fig 7: a short AFSA run with the paper's settings on the single-scenario objective.
     log(f"fj-bench paper: AFSA (paper settings) on `{base_name}`, {afsa_budget} evaluations ...")
-    afsa = run_afsa(base_name, afsa_budget, seed, afsa_tries)
+    afsa = run_afsa(base_name, afsa_budget, seed, afsa_tries, controller.pid_form, controller.pid_reference)
     path = out / "fig7_afsa_convergence.png"
     plot_afsa(path, afsa["history"], command)
     files.append(path)
@@ -254,14 +287,37 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     path = out / "README.md"
     path.write_text(readme_text(
         command=command, base_name=base_name, gains=gains, gains_source=gains_source, quick=quick, runs=runs,
+        controller=controller,
         untuned=untuned, before=window_peaks, ripple=(ripple0, ripple1), vibration=(vib0, vib1, pre0, pre1), modes=(modes_task, modes_demo),
         deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall))
     files.append(path)
     return files
 
 
+def form_text(controller) -> str:
+    """README.md's sentence on how the tuned gains enter the PID in `controller`'s form."""
+    if is_default_form(controller):
+        return ("They enter the PID on the backstepping's torque demand with the scales κ of "
+                "`fj_gym.analysis.pid_scales` (docs/control-and-cost.md), so they are not numerically the paper's gains.")
+    if controller.pid_form == "raw":
+        form = (f"in the paper's raw form u = κ(Kp e + Ki Σe + Kd Δe) per 1 ms tick, κ = {controller.pid_scale:g} "
+                "(`--pid-form raw`)")
+    else:
+        form = ("in the scaled form u = κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s with the scales κ of "
+                "`fj_gym.analysis.pid_scales`")
+    if controller.pid_reference == "pre":
+        error = "on the paper's torque error e = τ_pre − τ_s (`--pid-reference pre`)"
+    else:
+        error = "on the backstepping's link-side torque demand, e = τ_d − τ_s"
+    paper = (controller.pid_form, controller.pid_reference) == ("raw", "pre")
+    tail = ("the paper's form, so they compare with the paper's gains number for number" if paper else
+            "not the paper's form (that is `--pid-form raw --pid-reference pre`)")
+    return (f"They enter the PID {form}, {error}: {tail}. J is normalised by the same no-PID runs as in the "
+            "default form (docs/control-and-cost.md).")
+
+
 def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned, before, ripple, vibration, modes,
-                deformation, arm, afsa, sim_wall, total_wall) -> str:
+                deformation, arm, afsa, sim_wall, total_wall, controller=None) -> str:
     """README.md of the folder: each paper figure/table beside what this model gives, from the numbers above.
 
     Long: it is the page's text, one block per paper item in the page's order."""
@@ -283,8 +339,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "The numbers below are what this model gives, not a reproduction.",
         "",
         f"Tuned PID gains (Kp, Ki, Kd) = {format_values(gains)}, shared by the six joints: {gains_source}. "
-        "They enter the PID on the backstepping's torque demand with the scales κ of `fj_gym.analysis.pid_scales` "
-        "(docs/control-and-cost.md), so they are not numerically the paper's gains.",
+        + form_text(controller_form() if controller is None else controller),
         "",
     ]
     if any(r.trajectory.diverged for r in runs):

@@ -38,8 +38,11 @@ class RecordedRun:
     penetration_m: np.ndarray
 
 
-def run_recorded(cases) -> list[RecordedRun]:
+def run_recorded(cases, controller=None) -> list[RecordedRun]:
     """Simulate (label, scenario, pid_gains or None) cases in one batch, tick by tick.
+
+    controller: the `ControllerGains` of every case (None: the default; e.g. the paper's PID form,
+    `pid_form="raw", pid_reference="pre"`).
 
     The batch advances one output row at a time (`advance_loops` up to a tick, as `run_episodes`
     with tick_end does), which is bitwise the same run as in one piece; between calls the state at
@@ -47,13 +50,14 @@ def run_recorded(cases) -> list[RecordedRun]:
     """
     from ..dynamics.arm_system import contact_state
     from ..sim.closed_loop import advance_loops, pid_gain_matrix, run_episodes, trajectory
-    from ..task.episode import start_episode
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS, start_episode
 
     # numba.typed by name: a module whose source imports numba joins the key of fj_gym's numba
     # cache folder (fj_gym._numba_cache_dir), and editing this file must not recompile the package.
     typed = importlib.import_module("numba.typed")
 
-    episodes = [start_episode(scenario) for _, scenario, _ in cases]
+    controller = DEFAULT_CONTROLLER_GAINS if controller is None else controller
+    episodes = [start_episode(scenario, controller) for _, scenario, _ in cases]
     pid = np.stack([pid_gain_matrix(g) if g is not None else np.zeros((N_JOINTS, 3)) for _, _, g in cases])
     pid_on = np.array([g is not None for _, _, g in cases])
     n_ticks = max(e.n_ticks for e in episodes)
@@ -124,9 +128,11 @@ def deviation_mm(run: RecordedRun, reference: RecordedRun) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- AFSA
-def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = DEFAULT_AFSA_TRIES) -> dict:
+def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = DEFAULT_AFSA_TRIES,
+             pid_form: str | None = None, pid_reference: str | None = None) -> dict:
     """An AFSA run with the paper's settings (50 fish, visual 1, step 0.1; `try_number` prey tries) on the
-    single-scenario objective (`scenario_set=None`).
+    single-scenario objective (`scenario_set=None`), the controller's PID in `pid_form` and
+    `pid_reference` (the env keywords; None: the env's default).
 
     Returns {"history": [{generation, evaluations, best_cost}], "best_gains", "best_cost",
     "paper_gains_cost", "wall_s"}; history has one row per tell (the last row of each generation
@@ -135,7 +141,10 @@ def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = D
     import fj_gym
     from optimizers import make
 
-    problem = fj_gym.TuningProblem({"scenario": scenario_name}, budget=budget, seed=seed, scenario_set=None)
+    env = {"scenario": scenario_name}
+    env.update({key: value for key, value in (("pid_form", pid_form), ("pid_reference", pid_reference))
+                if value is not None})
+    problem = fj_gym.TuningProblem(env, budget=budget, seed=seed, scenario_set=None)
     tuner = make("afsa", bounds=problem.bounds, seed=seed, budget=budget, try_number=try_number)
     started = time.perf_counter()
     history, best_cost, best_gains = [], math.inf, None
@@ -162,7 +171,7 @@ def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = D
     finally:
         tuner.close()
     # J of the paper's gains on the same single scenario (a fresh problem: no budget is charged above)
-    reference = fj_gym.TuningProblem({"scenario": scenario_name}, budget=2, seed=seed, scenario_set=None)
+    reference = fj_gym.TuningProblem(env, budget=2, seed=seed, scenario_set=None)
     costs, _ = reference.evaluate(np.array([PAPER_GAINS, np.zeros(3)], dtype=float))
     reference.close()
     problem.close()

@@ -13,7 +13,7 @@ from ..task.metrics import CostWeights, EpisodeMetrics
 from ..task.scenario_sets import check_set_name, scenario_set
 from ..task.scenario_sets import set_size as set_size_of
 from . import features
-from .options import apply_options, check_derived, check_options, numeric_array, resolve_scenario
+from .options import apply_options, check_derived, check_options, controller_gains, numeric_array, resolve_scenario
 from .render import draw, to_rgb
 
 MODES = ("tuning", "scheduling")
@@ -31,8 +31,12 @@ class FlexJointClearanceEnv(gym.Env):
     (Lankarani–Nikravesh contact, stick–slip friction, generalized-α
     integration) follows a multi-joint reference under adaptive backstepping
     control with RBF networks and barrier Lyapunov functions. A discrete PID
-    loop on the joint-torque error e_τ = τ_pre − τ_s (T_s = 1 ms) corrects the
-    torque demand; **the action is that PID's gain vector**. A tool impact
+    loop on a joint-torque error (T_s = 1 ms) corrects the torque demand; **the
+    action is that PID's gain vector**. By default the error is e = τ_d − τ_s
+    (τ_d the backstepping's link-side torque demand) and the PID is the scaled
+    form κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s; `pid_form="raw",
+    pid_reference="pre"` is the paper's form, κ(Kp e + Ki Σe + Kd Δe) on
+    e = τ_pre − τ_s (`fj_gym.control.backstepping`). A tool impact
     (default 200 N for 10 ms at t = 3 s) excites the clearances. The task is to
     choose gains that minimise the torque ripple and the settling time after
     the impact (SPEC §4).
@@ -124,6 +128,8 @@ class FlexJointClearanceEnv(gym.Env):
     | `segment_s` | `0.05` | scheduling segment [s], a whole number of 1 ms control ticks |
     | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
+    | `pid_form` | `"scaled"` | the PID's form: `"scaled"` (κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s) or `"raw"` (the paper's κ(Kp e + Ki Σe + Kd Δe)); `ControllerGains.pid_form` |
+    | `pid_reference` | `"demand"` | the PID's torque error: `"demand"` (e = τ_d − τ_s) or `"pre"` (the paper's e = τ_pre − τ_s); `ControllerGains.pid_reference` |
     | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
     | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.task.scenario_sets`); with `randomize`, every draw of the set also takes those fields from their ranges (a fixed sample of the ranges, its baselines cached) |
     | `set_size` | `None` | number of draws of the set (default 8 for train, 128 for validation) |
@@ -139,12 +145,18 @@ class FlexJointClearanceEnv(gym.Env):
     `ValueError` naming the key; a randomize range is checked whole (both
     ends and the impact-window constraints) when it is given.
 
+    `pid_form` and `pid_reference` are constructor keywords only (a bad value
+    raises `ValueError` naming the keyword and its allowed values). Whatever the
+    form, J is normalised by the scenario's no-PID run, which does not depend
+    on it: every form of a draw is scored against the same baseline.
+
     ```python
     import gymnasium as gym
     import fj_gym  # registers the env
     env = gym.make("FlexJointClearance-v0", scenario="short")
     obs, info = env.reset(seed=0, options={"clearance_mm": 0.5})
     obs, reward, terminated, truncated, info = env.step([10.0, 23.0, 25.0])
+    paper_form = gym.make("FlexJointClearance-v0", scenario="short", pid_form="raw", pid_reference="pre")
     ```
 
     ## Info
@@ -173,8 +185,12 @@ class FlexJointClearanceEnv(gym.Env):
                  normalize_actions: bool = False, segment_s: float = DEFAULT_SEGMENT_S,
                  weights: CostWeights | None = None, render_mode: str | None = None, clearance_mm=None,
                  payload_kg=None, impact_time_s=None, impact_peak_N=None, impact_duration_s=None,
-                 impact_direction=None, friction_scale=None, randomize=None, scenario_set=None, set_size=None):
+                 impact_direction=None, friction_scale=None, randomize=None, scenario_set=None, set_size=None,
+                 pid_form: str = DEFAULT_CONTROLLER_GAINS.pid_form,
+                 pid_reference: str = DEFAULT_CONTROLLER_GAINS.pid_reference):
         self._base = resolve_scenario(scenario)
+        #: the backstepping controller and its PID loop's form (default `ControllerGains` otherwise)
+        self.controller_gains = controller_gains(pid_form, pid_reference)
         if scenario_set is not None:
             check_set_name(scenario_set)
         self.scenario_set = scenario_set
@@ -229,7 +245,7 @@ class FlexJointClearanceEnv(gym.Env):
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         scenario = self.begin_reset(seed, options)
-        return self.finish_reset(prepare_baselines([scenario], DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)[0])
+        return self.finish_reset(prepare_baselines([scenario], self.controller_gains, DEFAULT_STEP)[0])
 
     def step(self, action):
         pid_gains, clipped = self.check_action(action)
@@ -340,7 +356,7 @@ class FlexJointClearanceEnv(gym.Env):
         self._pid_gains = np.zeros(self.gain_dim)
         self._cost_so_far = 0.0  # scheduling: the costs paid so far this episode
         if self.mode == "scheduling":
-            self._episode = start_episode(self.scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)
+            self._episode = start_episode(self.scenario, self.controller_gains, DEFAULT_STEP)
             observation = self._observation(features.stats_before_any_segment(), np.zeros(self.gain_dim), 0.0)
         else:
             self._episode = None
@@ -351,7 +367,7 @@ class FlexJointClearanceEnv(gym.Env):
 
     def begin_step(self, pid_gains, clipped):
         """First half of `step`, on the PID gains from `check_action` (the controller's own gains
-        are the default `ControllerGains`).
+        are `self.controller_gains`: the default `ControllerGains` in the chosen PID form).
 
         Returns (episode, PID matrix (6, 3), tick_end) for `run_episodes`.
         """
@@ -362,7 +378,7 @@ class FlexJointClearanceEnv(gym.Env):
         self._pid_gains = pid_gains
         pid = pid_gain_matrix(pid_gains)
         if self.mode == "tuning":
-            self._episode = start_episode(self.scenario, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)
+            self._episode = start_episode(self.scenario, self.controller_gains, DEFAULT_STEP)
             tick_end = self._episode.n_ticks + 1
         else:
             tick_end = self._episode.tick + self.segment_ticks

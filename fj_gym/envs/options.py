@@ -2,12 +2,18 @@
 
 The same keys are accepted as env constructor keywords (defaults for every
 reset) and as `reset(options={...})` (that reset only). Every invalid value
-raises a ValueError whose message starts with the key.
+raises a ValueError whose message starts with the key. The controller's PID
+form (`pid_form`, `pid_reference`) is a constructor keyword only
+(`controller_gains`): it is the env's controller, not a scenario.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from ..control.backstepping import PID_FORMS, PID_REFERENCES, ControllerGains
+from ..task.episode import DEFAULT_CONTROLLER_GAINS
 from ..task.scenario import N_JOINTS, RANDOMIZABLE, Scenario, finite_number, make_scenario, randomized
 
 #: Range of each scalar option; these are also the observation bounds of the descriptor.
@@ -122,6 +128,21 @@ def check_options(options, scenario: Scenario) -> dict:
             out[key] = finite_number(value, key)
             _in_limits(key, np.array([out[key]]), scenario)
     return out
+
+
+def controller_gains(pid_form: str, pid_reference: str) -> ControllerGains:
+    """The env's controller: the default `ControllerGains` with this PID form and error reference.
+
+    pid_form "scaled" (default) or "raw" (the paper's u = κ(Kp e + Ki Σe + Kd Δe)); pid_reference
+    "demand" (default, e = τ_d − τ_s) or "pre" (the paper's e = τ_pre − τ_s). ValueError naming
+    the keyword and the allowed values.
+    """
+    for name, value, allowed in (("pid_form", pid_form, PID_FORMS), ("pid_reference", pid_reference, PID_REFERENCES)):
+        if not isinstance(value, str) or value not in allowed:
+            raise ValueError(f"{name}: expected one of {', '.join(map(repr, allowed))}, got {value!r}")
+    if (pid_form, pid_reference) == (DEFAULT_CONTROLLER_GAINS.pid_form, DEFAULT_CONTROLLER_GAINS.pid_reference):
+        return DEFAULT_CONTROLLER_GAINS
+    return replace(DEFAULT_CONTROLLER_GAINS, pid_form=pid_form, pid_reference=pid_reference)
 
 
 def resolve_scenario(scenario) -> Scenario:

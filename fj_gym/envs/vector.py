@@ -6,7 +6,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from ..sim.closed_loop import run_episodes
-from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, prepare_baselines
+from ..task.episode import DEFAULT_STEP, prepare_baselines
 from .flex_joint_clearance import FlexJointClearanceEnv
 from .options import numeric_array
 
@@ -126,7 +126,7 @@ class FlexJointClearanceVectorEnv(VectorEnv):
         """Reset sub-envs `indices`; options is one dict for all, or a list of one dict per index."""
         per_env = options if isinstance(options, list) else [options] * len(indices)
         scenarios = [self.envs[i].begin_reset(s, o) for i, s, o in zip(indices, seeds, per_env)]
-        baselines = prepare_baselines(scenarios, DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP)
+        baselines = prepare_baselines(scenarios, self.envs[0].controller_gains, DEFAULT_STEP)
         infos = []
         for i, baseline in zip(indices, baselines):
             obs, info = self.envs[i].finish_reset(baseline)

@@ -2,14 +2,18 @@
 
 The cost normalises by the same scenario run without PID (SPEC §4); that
 baseline, and the clearance-free run that the tool deviation is measured
-against, are deterministic and cached per (scenario, controller, step).
+against, are deterministic and cached per (scenario, controller, step). A run
+without PID reads none of the PID loop's settings (`PID_ONLY_FIELDS`: its form,
+error reference, scales and limit), so the baseline is simulated and cached
+with those at their defaults (`baseline_gains`): every PID form of a scenario
+is normalised by the one no-PID run of that scenario, bit for bit.
 Batches of scenarios get their missing baselines in one parallel call
 (`prepare_baselines`), so a vector env with randomized scenarios pays for
 them at the speed of the batch.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,6 +29,9 @@ from .scenario import Scenario, reference
 #: the backstepping controller's gains (the PID loop's are the `pid_gains` arguments)
 DEFAULT_CONTROLLER_GAINS = ControllerGains()
 DEFAULT_STEP = StepControl()
+#: ControllerGains fields that only the PID loop reads (`controller_step` uses them under `pid_on`):
+#: a no-PID run is the same, bit for bit, whatever they are.
+PID_ONLY_FIELDS = ("pid_form", "pid_reference", "pid_scale", "pid_limit", "kappa_p", "kappa_i", "kappa_d")
 BASELINE_CACHE_SIZE = 512  # a tuning problem's 8 + 128 draws, several problems at once
 EPISODE_TEMPLATE_CACHE_SIZE = 16  # each holds a whole episode's output buffers (~2.5 MB for `paper`)
 
@@ -104,12 +111,22 @@ def _baseline_from(scenario: Scenario, untuned: ClosedLoopTrajectory, ideal: Clo
     return Baseline(ripple, settling, rms, ideal.tool_position, tracking, tracking_window)
 
 
+def baseline_gains(gains: ControllerGains) -> ControllerGains:
+    """The controller gains a no-PID baseline is simulated and cached with: `gains` with the
+    `PID_ONLY_FIELDS` at their defaults. The run without PID does not read them, so a raw-form
+    (`pid_form="raw"`) or `pid_reference="pre"` controller is normalised by the same no-PID run of
+    the scenario as the default form, and shares its cache entry."""
+    return replace(gains, **{name: getattr(DEFAULT_CONTROLLER_GAINS, name) for name in PID_ONLY_FIELDS})
+
+
 def prepare_baselines(scenarios, gains: ControllerGains = DEFAULT_CONTROLLER_GAINS, step: StepControl = DEFAULT_STEP) -> list:
     """Baselines of several scenarios; the uncached ones are simulated in one parallel batch.
 
-    Returns a list of `Baseline` or None (None: the no-PID run of that scenario diverges, so every
-    episode of it is scored as diverged).
+    Cached per (scenario, `baseline_gains(gains)`, step): the PID loop's form and scales do not
+    enter a run without PID. Returns a list of `Baseline` or None (None: the no-PID run of that
+    scenario diverges, so every episode of it is scored as diverged).
     """
+    gains = baseline_gains(gains)
     keys = [(s, gains, step) for s in scenarios]
     missing = list(dict.fromkeys(k for k in keys if k not in _BASELINES))
     computed = {}

@@ -16,6 +16,11 @@ candidate whose evaluation raises is a failed evaluation (cost +inf) while the
 run goes on. Configuration errors (a bad env keyword, an infeasible scenario
 draw) raise in the constructor, before anything can be charged. Validation is
 never charged; `validation_evaluations` counts its episodes.
+
+The env keywords go to every env the problem builds (training, validation and the
+probe), so the controller's PID form (`pid_form`, `pid_reference`) is chosen
+there, e.g. ``TuningProblem({"scenario": "paper", "pid_form": "raw",
+"pid_reference": "pre"})`` for the paper's form.
 """
 from __future__ import annotations
 
@@ -64,7 +69,10 @@ class TuningProblem(FunctionProblem):
         The env id, or a dict of env keywords (optionally with "id"); e.g.
         ``{"scenario": "paper", "per_joint": True, "clearance_mm": 0.5}``. `mode` must be tuning;
         `normalize_actions` is forced off, so bounds and points are gains in the paper's box.
-        The scenario options set the base that the scenario sets are drawn around.
+        The scenario options set the base that the scenario sets are drawn around. The
+        controller's PID form is the env's too: ``{"pid_form": "raw", "pid_reference": "pre"}``
+        scores the gains in the paper's form (every training and validation env gets the same
+        keywords); each draw's J is still normalised by that draw's no-PID run.
     budget : int > 0
         Maximum number of charged evaluations (distinct gain vectors).
     seed : int >= 0

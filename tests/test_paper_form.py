@@ -130,11 +130,13 @@ def test_tuning_problem_bad_form_raises_in_the_constructor():
 def test_paper_runs_are_the_library_runs_in_the_paper_form():
     from fj_gym.bench.paper_runs import run_recorded, run_afsa
 
-    recorded = run_recorded([("paper form", SHORT, PAPER_GAINS)], PAPER_FORM)[0].trajectory
-    direct = run_scenario(SHORT, PAPER_GAINS, PAPER_FORM)
+    # the recorded runs go row by row (~8 s for `short`): a 0.2-s cut of it
+    tiny = SHORT.replace(name="tiny", duration_s=0.2, impact_time_s=0.15, ramp_s=0.1)
+    recorded = run_recorded([("paper form", tiny, PAPER_GAINS)], PAPER_FORM)[0].trajectory
+    direct = run_scenario(tiny, PAPER_GAINS, PAPER_FORM)
     for name in ("spring_torque", "tau_pre", "q", "tool_position"):
         assert getattr(recorded, name).tobytes() == getattr(direct, name).tobytes(), name
-    assert score(SHORT, recorded, baseline(SHORT, PAPER_FORM)).cost == library_cost()
+    assert score(tiny, recorded, baseline(tiny, PAPER_FORM)).cost == library_cost(tiny)
     afsa = run_afsa("short", budget=1, try_number=1, **PAPER_KWARGS)
     assert afsa["paper_gains_cost"] == library_cost()
     assert afsa["zero_gains_cost"] == library_cost(pid=(0.0, 0.0, 0.0))

@@ -128,7 +128,7 @@ def test_tuning_problem_bad_form_raises_in_the_constructor():
 
 # ---------------------------------------------------------------- fj-bench paper
 def test_paper_runs_are_the_library_runs_in_the_paper_form():
-    from fj_gym.bench.paper_runs import run_recorded, run_afsa
+    from fj_gym.bench.paper_runs import run_recorded
 
     # the recorded runs go row by row (~8 s for `short`): a 0.2-s cut of it
     tiny = SHORT.replace(name="tiny", duration_s=0.2, impact_time_s=0.15, ramp_s=0.1)
@@ -137,6 +137,11 @@ def test_paper_runs_are_the_library_runs_in_the_paper_form():
     for name in ("spring_torque", "tau_pre", "q", "tool_position"):
         assert getattr(recorded, name).tobytes() == getattr(direct, name).tobytes(), name
     assert score(tiny, recorded, baseline(tiny, PAPER_FORM)).cost == library_cost(tiny)
+
+
+def test_paper_afsa_objective_is_the_library_cost_in_the_paper_form():
+    from fj_gym.bench.paper_runs import run_afsa
+
     afsa = run_afsa("short", budget=1, try_number=1, **PAPER_KWARGS)
     assert afsa["paper_gains_cost"] == library_cost()
     assert afsa["zero_gains_cost"] == library_cost(pid=(0.0, 0.0, 0.0))

@@ -423,7 +423,8 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         f"joint (largest after: {ripple1.max():.0f} N·mm). The paper's reduction to ≤ 1.2 N·mm (25× or more) is "
         f"{'reached' if ripple1.max() <= 1.2 else 'not reached'}: on this arm the impact pulse and the clearance "
         "chatter at each load reversal put N·m-level, not N·mm-level, fluctuations into the springs, and a PID on "
-        "the torque demand with the paper's gain box cannot remove them (docs/findings.md).",
+        f"{'τ_pre − τ_s' if controller is not None and controller.pid_reference == 'pre' else 'the torque demand'} "
+        "with the paper's gain box cannot remove them (docs/findings.md).",
         "",
     ]
     # Table 2

@@ -17,3 +17,19 @@ def test_warm_up_announces_only_a_cold_compile(monkeypatch):
 def test_after_a_warm_up_the_cache_holds_the_closed_loop():
     warmup.warm_up()
     assert warmup.cache_is_warm()
+
+
+def test_a_bench_run_says_so_on_stderr_before_a_cold_compile(monkeypatch, tmp_path, capsys):
+    from fj_gym.bench import plans, runner
+
+    monkeypatch.setattr(warmup, "cache_is_warm", lambda: False)
+    calls = []
+    real = warmup.warm_up
+    monkeypatch.setattr(warmup, "warm_up", lambda announce=None: calls.append(1) or real(announce))
+    plan = plans.Plan("one", "", scenarios=("short",), seeds=(0,), budgets=(1,), tuners=("random",),
+                      references=(), validation_size=2)
+    runner.run_plan(runner.plan_cells(plan), tmp_path, workers=1, progress=True)
+    assert calls and "compiling the simulator (first run only" in capsys.readouterr().err
+    calls.clear()
+    runner.run_plan(runner.plan_cells(plans.PLANS["toy"], seeds=[0]), tmp_path / "toy", workers=1, progress=True)
+    assert not calls  # the analytic toy needs no simulator

@@ -101,6 +101,12 @@ for _name, _description in DESCRIPTIONS.items():
     register_problem_factory(_name, _EnvProblemFactory(_name), f"{_description}; 3-D gains shared by the joints")
     register_problem_factory(f"{_name}-per-joint", _EnvProblemFactory(_name, per_joint=True),
                              f"{_description}; 18-D per-joint gains")
+def simulates(scenario: str) -> bool:
+    """Whether the problems of this factory run the simulator (all but the analytic toys)."""
+    factory = PROBLEM_FACTORIES.get(scenario)
+    return factory is None or not isinstance(factory.make_problem, _ToyProblemFactory)
+
+
 register_problem_factory("toy", _ToyProblemFactory(),
                          "analytic noisy sphere on the PID box, 3-D (tests; no simulator)")
 register_problem_factory("toy-per-joint", _ToyProblemFactory(per_joint=True), "analytic noisy sphere, 18-D (tests)")

@@ -382,8 +382,9 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
                desc="fj-bench", dynamic_ncols=True)
     _show_best(bar, best)
     if todo:
-        # Compile once here, not once per worker at the same time (workers load numba's cache).
-        warm_up(announce=bar.write if progress else None)
+        if any(plans.simulates(cell.scenario) for cell in todo):
+            # Compile once here, not once per worker at the same time (workers load numba's cache).
+            warm_up(announce=(lambda line: tqdm.write(line, file=sys.stderr)) if progress else None)
         if executor == "dask":
             client = dask_client if dask_client is not None else connect_dask(None, workers)
             results = _dask_results(todo, source, client)

@@ -103,8 +103,9 @@ def main(argv=None) -> int:
              f"{source.git_dirty}); {os.cpu_count()} cores. Each figure starts from an empty numba cache folder "
              "(what a fresh install has); the packages are already installed.", "",
              "| what | seconds |", "|---|---|",
-             f"| import, `gym.make`, `reset` (cold) | {env['import_make_reset_s']:.0f} |",
-             f"| first `env.step` on `paper` after that (compiles the closed loop) | {env['first_step_s']:.0f} |",
+             f"| import, `gym.make`, `reset` (cold: the reset's no-PID baselines compile the closed loop) | "
+             f"{env['import_make_reset_s']:.0f} |",
+             f"| the first `env.step` on `paper` after that | {env['first_step_s']:.0f} |",
              f"| from process start to the first step's reward | {env['total_s']:.0f} |",
              f"| `python -m fj_gym.bench run quick --workers 2`: start to its first row in runs.jsonl | "
              f"{bench['first_cell_s']:.0f} |", "",

@@ -125,10 +125,10 @@ class ArmModel:
                      "stiffness", "damping", "gear_ratio", "rotor_inertia", "motor_viscous",
                      "torque_constant", "resistance", "inductance", "voltage_limit", "current_limit"):
             setattr(self, name, checked_vector(getattr(self, name), name))
-        self.validate()
+        self.check()
 
     # ------------------------------------------------------------------ checks
-    def validate(self) -> None:
+    def check(self) -> None:
         """Raise ValueError naming the link/joint and the violated condition."""
         shapes = {"origin_xyz": (6, 3), "origin_rpy": (6, 3), "axis": (6, 3), "tool_xyz": (3,),
                   "mass": (6,), "com": (6, 3), "inertia": (6, 3, 3), "gravity": (3,)}

@@ -74,12 +74,22 @@ def costs_of(step: StepControl, draws: tuple, rows_path: Path, commit: str) -> t
     return {name: done[name][0] for name in GAIN_VECTORS}, cpu_total
 
 
+def standard_error(costs: np.ndarray) -> float:
+    """SE of the mean J over draws."""
+    return float(costs.std(ddof=1) / np.sqrt(len(costs)))
+
+
+def combined_se(a: np.ndarray, b: np.ndarray) -> float:
+    """SE of the difference of two independent means."""
+    return float(np.hypot(standard_error(a), standard_error(b)))
+
+
 def verdict(candidate: dict, reference: dict) -> dict:
     """The contract's three checks for one candidate against the reference."""
     per_vector = {}
     for name in GAIN_VECTORS:
         a, b = candidate[name], reference[name]
-        se = float(np.hypot(a.std(ddof=1) / np.sqrt(len(a)), b.std(ddof=1) / np.sqrt(len(b))))
+        se = combined_se(a, b)
         gap = float(a.mean() - b.mean())
         allowed = max(MEAN_TOLERANCE * abs(b.mean()), SE_MULTIPLE * se)
         per_vector[name] = {"mean": float(a.mean()), "reference": float(b.mean()), "gap": gap, "se": se,
@@ -104,7 +114,7 @@ def ranking_swaps(candidate: dict, reference: dict) -> list[tuple[str, str]]:
     for i, a in enumerate(names):
         for b in names[i + 1:]:
             ra, rb = reference[a], reference[b]
-            se = np.hypot(ra.std(ddof=1) / np.sqrt(len(ra)), rb.std(ddof=1) / np.sqrt(len(rb)))
+            se = combined_se(ra, rb)
             gap = ra.mean() - rb.mean()
             if abs(gap) > SE_MULTIPLE * se and np.sign(candidate[a].mean() - candidate[b].mean()) != np.sign(gap):
                 swaps.append((a, b))
@@ -171,7 +181,7 @@ def write_report(out: Path, args, results: list, reference: dict, reference_cpu:
                      f"reference: {swaps}.")
     lines += ["", "## The reference", "", "| gain vector | mean J | SE |", "|---|---|---|"]
     for vector, costs in reference.items():
-        lines.append(f"| {vector} | {costs.mean():.4f} | {costs.std(ddof=1) / np.sqrt(len(costs)):.4f} |")
+        lines.append(f"| {vector} | {costs.mean():.4f} | {standard_error(costs):.4f} |")
     out.write_text("\n".join(lines) + "\n")
 
 

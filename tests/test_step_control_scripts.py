@@ -69,7 +69,7 @@ def test_step_controls_parse_from_text_and_bad_ones_exit_2(contract, capsys):
     name, step = named_step_control("coarse=base_step:2.5e-4,newton_tol:1e-6,max_level:7", 1e-3)
     assert name == "coarse" and step == StepControl(base_step=2.5e-4, newton_tol=1e-6, max_level=7)
     for text, message in (("nofields", "NAME=field"), ("x=bogus:1", "'bogus'"), ("x=base_step:3e-4", "multiple"),
-                          ("x=max_level:seven", "not a number")):
+                          ("x=max_level:seven", "not a number"), ("x=max_level:7.5", "not an integer")):
         with pytest.raises(SystemExit) as raised:
             contract.main(["--candidate", text])
         assert raised.value.code == 2 and message in capsys.readouterr().err

@@ -90,9 +90,12 @@ class StepControl:
                 raise ValueError(f"{key!r} is not a StepControl field (or has no value after ':')")
             kind = type(getattr(defaults, key))
             try:
-                settings[key] = value if kind is str else kind(float(value))
+                number = float(value) if kind is not str else None
             except ValueError:
                 raise ValueError(f"StepControl.{key}: {value!r} is not a number") from None
+            if kind is int and not number.is_integer():
+                raise ValueError(f"StepControl.{key}: {value!r} is not an integer")
+            settings[key] = value if kind is str else kind(number)
         step = cls(**settings)
         if control_period is not None:
             step.units_per_period(control_period)

@@ -64,7 +64,7 @@ def test_tiny_plan_rows_and_report(pool_runs):
     assert all(r["checkpoint_evals"] == plans.checkpoints(r["budget"]) for r in tuner_rows)
     assert all(r["checkpoint_val_cost"][-1] == r["val_cost"] for r in tuner_rows)
     summaries = build_report(folder)
-    for name in ("summary.md", "summary.csv", "convergence.png", "ecdf.png", "gains.png"):
+    for name in ("summary.md", "summary.csv", "convergence.png", "ecdf.png", "gains.png", "cd_toy_60.png"):
         assert (folder / name).stat().st_size > 0, name
     text = (folder / "summary.md").read_text()
     assert "no-pid" in text and "paper-gains" in text and "cmaes" in text
@@ -211,7 +211,7 @@ def test_statistics_definitions():
             {"checkpoint_evals": [25, 50], "checkpoint_val_cost": [3.0, 3.0], "evaluations": 50}]
     assert stats.ert(rows, 1.0) == (50 + 50) / 1  # one success at 50, one failure after 50
     assert math.isinf(stats.ert(rows, 0.5))
-    assert stats.tie(1.0, 0.1, 1.2, 0.1) and not stats.tie(1.0, 0.01, 1.2, 0.01)
+    assert not hasattr(stats, "tie")  # no SE tie rule: a tie is a test that does not reject
 
 
 def test_store_keeps_first_row_of_a_key(tmp_path):

@@ -1,8 +1,11 @@
 """`fj-bench report DIR`: tables and plots rebuilt from DIR/runs.jsonl alone.
 
-Writes summary.md, summary.csv, convergence.png, ecdf.png and gains.png into
-DIR. One table per (scenario, budget); the reference points of that scenario
-(scored once on the same held-out set) head every table.
+Writes summary.md, summary.csv, convergence.png, ecdf.png, gains.png and one
+critical-difference diagram cd_<scenario>_<budget>.png per table into DIR. One
+table per (scenario, budget); the reference points of that scenario (scored
+once on the same held-out set) head every table. summary.md opens with what
+limits its reading: mixed commits or dirty trees in the rows, tables whose
+seeds cannot reach significance after correction, rows one draw decides.
 """
 from __future__ import annotations
 
@@ -15,13 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from . import stats
+from .cd_diagram import file_name as cd_file_name
+from .cd_diagram import plot_critical_difference
 from .storage import RUNS_FILE, read_runs
 
 PER_JOINT_FIELDS = ("ripple_Nmm", "settling_s", "tracking_rms_mrad")
+#: How summary.md writes a verdict on "better than untuned?".
+VERDICT_WORDS = {"better": "**better**", "worse": "worse", "tie": "tie (not rejected)", "differ": "differ",
+                 "-": "-"}
 
 
 def group_rows(rows):
-    """{(scenario, budget): (tuner -> rows, reference -> rows)}, tuners and references in first-seen order."""
+    """{(scenario, budget): (tuner -> rows, reference -> rows)}, tuners and references in a stable order."""
     references = defaultdict(lambda: defaultdict(list))
     groups = {}
     for row in rows:
@@ -38,7 +46,7 @@ def group_rows(rows):
         names = [n for n in first if n in mapping] + sorted(n for n in mapping if n not in first)
         return {name: sorted(mapping[name], key=lambda r: r["seed"]) for name in names}
 
-    return {key: (ordered(tuners, (stats.COMPARE_TO,)), ordered(references.get(key[0], {}), ("no-pid",)))
+    return {key: (ordered(tuners), ordered(references.get(key[0], {}), (stats.UNTUNED,)))
             for key, tuners in sorted(groups.items())}
 
 
@@ -49,13 +57,75 @@ def build_report(directory) -> list:
     if not rows:
         raise FileNotFoundError(f"no finished runs in {directory / RUNS_FILE}")
     groups = group_rows(rows)
-    summaries = []
+    summaries, comparisons = [], []
     for (scenario, budget), (tuner_rows, reference_rows) in groups.items():
         summaries += stats.summarize_group(scenario, budget, tuner_rows, reference_rows)
+        comparisons.append(stats.compare_tuners(scenario, budget, tuner_rows))
     _write_csv(directory / "summary.csv", summaries)
-    (directory / "summary.md").write_text(markdown(summaries, rows, directory))
+    (directory / "summary.md").write_text(markdown(summaries, rows, directory, comparisons))
     _plots(directory, groups)
+    for comparison in comparisons:
+        if len(comparison.tuners) >= 2:
+            plot_critical_difference(comparison, directory / cd_file_name(comparison.scenario, comparison.budget))
     return summaries
+
+
+# ------------------------------------------------------------ what limits the reading
+def provenance_warnings(rows) -> list:
+    """Lines for the top of a report: rows from more than one commit, rows from uncommitted trees."""
+    commits = defaultdict(int)
+    for row in rows:
+        commits[str(row.get("git_commit"))[:10]] += 1
+    dirty = sum(row.get("git_dirty") is not False for row in rows)  # None: not recorded, not known clean
+    warnings = []
+    if len(commits) > 1:
+        listed = ", ".join(f"{commit} ({count} rows)" for commit, count in sorted(commits.items()))
+        warnings.append(f"**Mixed commits**: the {len(rows)} rows come from {len(commits)} commits: {listed}. "
+                        "Rows of different code are compared as if they were one experiment.")
+    if dirty:
+        warnings.append(f"**Dirty trees**: {dirty} of {len(rows)} rows come from an uncommitted tree "
+                        "(`git_dirty` true or not recorded): their code is not in any commit.")
+    return warnings
+
+
+def power_warnings(summaries, comparisons) -> list:
+    """Lines for each table whose seeds cannot reach significance after Holm, whatever the costs."""
+    by_table = defaultdict(list)
+    for summary in summaries:
+        by_table[(summary.scenario, summary.budget)].append(summary)
+    warnings = []
+    for comparison in comparisons:
+        table = by_table[(comparison.scenario, comparison.budget)]
+        seeds = max(comparison.seeds.values(), default=0)
+        untuned, tested = stats.smallest_untuned_p(table)
+        pairs = len(comparison.pairs)
+        parts = []
+        if math.isfinite(untuned) and untuned * tested >= stats.ALPHA:
+            parts.append(f"the smallest signed-rank p against untuned is {_number(untuned, 2)}, times {tested} "
+                         f"tests under Holm {_number(untuned * tested, 2)}, so no tuner can test better or worse "
+                         "than untuned")
+        if math.isfinite(comparison.smallest_pair_p) and comparison.smallest_pair_p * pairs >= stats.ALPHA:
+            parts.append(f"the smallest pairwise p is {_number(comparison.smallest_pair_p, 2)}, times {pairs} pairs "
+                         f"under Holm {_number(comparison.smallest_pair_p * pairs, 2)}, so no two tuners can test "
+                         "different")
+        if parts:
+            warnings.append(f"**Too few seeds** in {comparison.scenario}, budget {comparison.budget} "
+                            f"({seeds} seeds): " + "; ".join(parts) + f" at α = {stats.ALPHA}.")
+    return warnings
+
+
+def single_draw_line(groups) -> str:
+    """The leave-one-draw-out check of every tuner row, as one line (with the rows it flags)."""
+    moved = [m for tuner_rows, _ in groups.values() for rows in tuner_rows.values()
+             for m in stats.rows_moved_by_one_draw(rows)]
+    if not moved:
+        return ("**Single draws**: no single held-out draw moves a row's validated mean by more than the "
+                "seed-to-seed IQR of its tuner and budget (leave-one-draw-out; tuners with at least 2 seeds).")
+    listed = "; ".join(f"{m.tuner} / budget {m.budget} / seed {m.seed}: {_number(m.shift, 3)} > IQR "
+                       f"{_number(m.seed_iqr, 3)}" for m in moved[:12])
+    more = f"; and {len(moved) - 12} more" if len(moved) > 12 else ""
+    return (f"**Single draws**: in {len(moved)} rows one held-out draw moves the validated mean by more than "
+            f"the seed-to-seed IQR of its tuner and budget (leave-one-draw-out): {listed}{more}.")
 
 
 # ------------------------------------------------------------------- tables
@@ -82,6 +152,17 @@ def _number(value, digits=4) -> str:
     return f"{value:.{digits}g}"
 
 
+def _interval(low, high, digits=4) -> str:
+    return "-" if not (math.isfinite(low) and math.isfinite(high)) else f"[{_number(low, digits)}, {_number(high, digits)}]"
+
+
+def _recorded(value, count, runs, digits=3) -> str:
+    """A cost field that older rows lack: n/a when no row has it, the count when only some do."""
+    if count == 0:
+        return "n/a"
+    return _number(value, digits) + ("" if count == runs else f" ({count}/{runs} rows)")
+
+
 def _joints(values, digits=3) -> str:
     return " / ".join(_number(v, digits) for v in values) if values else "-"
 
@@ -91,52 +172,64 @@ def _draw_counts(rows) -> str:
     return " or ".join(str(c) for c in counts) + " per gain vector" if counts else "none recorded"
 
 
-def markdown(summaries, rows, directory=None) -> str:
-    """summary.md: definitions, then per table the scores and the per-joint metrics at the median run."""
+def _definitions(rows) -> list:
+    return [
+        "Every figure is the **validated cost** J of the final incumbent: the mean J over the held-out scenario "
+        f"draws ({_draw_counts(rows)}; the same draws for every tuner and seed), not the tuner's in-sample best. "
+        f"Lower is better; J = 1 is untuned (`{stats.UNTUNED}`).",
+        "",
+        f"- *better than untuned?*: two-sided Wilcoxon signed-rank test of the paired differences J − J_untuned "
+        "over seeds (over held-out draws for a fixed-gain reference), Holm-corrected over the table; *Δ*: their "
+        f"median with its bootstrap {stats.CONFIDENCE:.0%} CI; *A12*: P(J < J_untuned) + ½ P(equal). "
+        f"**A tie is a test that does not reject** at α = {stats.ALPHA} after correction; there is no other tie rule.",
+        "- *omnibus*: Friedman over seeds when every tuner has the same seeds, else Kruskal–Wallis; *all pairs*: "
+        "signed-rank over the common seeds (rank-sum otherwise), Holm over all pairs; the critical-difference "
+        "diagram (Demšar 2006) joins tuners of which no pair differs after Holm.",
+        f"- *median [95% CI]*: median over seeds, percentile bootstrap ({stats.BOOTSTRAP_RESAMPLES} resamples, "
+        "fixed seed: the same rows give the same report).",
+        "- cost first: *evals* (charged evaluations, median), *CPU s* (process CPU seconds, all processes) and "
+        "*episodes* per row where the rows record them (n/a otherwise); *wall s* last: it measures the machine.",
+        "- *median [IQR] J*: of the row means over seeds; *draw median*: median over seeds of each row's median "
+        "over draws; *diverged*: held-out draws that cost the divergence penalty, of all draws of the rows; "
+        "*1-draw shift*: the most that leaving one draw out moves a row's mean, against the seed IQR.",
+        "- *gap*: median of validated minus in-sample (training) cost; *success*: fraction of runs within "
+        f"{stats.TARGET_FRACTION:.0%} of the best validated cost of the table; *ERT*: expected evaluations to "
+        "reach it (resolved at checkpoints); *score*: (J_untuned − median) / (J_untuned − best of the table): "
+        "0 = untuned, 1 = best.",
+        "",
+    ]
+
+
+def markdown(summaries, rows, directory=None, comparisons=()) -> str:
+    """summary.md: what limits the reading, definitions, then per table "better than untuned?", the
+    omnibus and pairwise tests, cost and scores, and the per-joint metrics at the median run."""
     commits = sorted({str(r.get("git_commit"))[:10] for r in rows})
     plans = sorted({str(r.get("plan")) for r in rows})
     folder = "DIR" if directory is None else Path(directory).as_posix()
-    lines = [
-        "# fj-bench summary",
-        "",
-        f"Rebuilt by `fj-bench run {' / '.join(plans)} --out {folder}` (which resumes the rows already in "
-        f"runs.jsonl) or, from the rows alone, `fj-bench report {folder}`.",
-        "",
-        f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "
-        f"plan(s) {', '.join(sorted({str(r.get('plan')) for r in rows}))}; git commit(s) {', '.join(commits)}.",
-        "",
-        "Every figure is the **validated cost** J of the final incumbent: the mean J over the held-out scenario "
-        f"draws ({_draw_counts(rows)}; the same draws for every tuner), not the tuner's in-sample best. "
-        "Lower is better.",
-        "",
-        "- *median [IQR]*, best and worst over seeds; *gap*: median of validated minus in-sample (training) cost.",
-        f"- *success*: fraction of runs within {stats.TARGET_FRACTION:.0%} of the best validated cost any tuner "
-        "reached in the table; *ERT*: expected evaluations to reach it (sum of evaluations of all runs until "
-        "they reach it, or all their evaluations, over the number of successes; resolved at checkpoints).",
-        "- *score*: (median of random - median) / (median of random - best known): 0 = random search, 1 = best.",
-        f"- *p (Holm)*: two-sided Wilcoxon rank-sum test against `{stats.COMPARE_TO}`, Holm-corrected over the "
-        f"table; *A12*: Vargha-Delaney P(cost < {stats.COMPARE_TO}'s); *vs afsa*: `tie` when the medians differ "
-        f"by less than twice their combined validation SE, `n.s.` when p >= {stats.ALPHA} (references: SE rule only).",
-        "- *wall*: median seconds per cell (validation included); *evals/s*: charged evaluations per second.",
-        "",
-    ]
+    groups = group_rows(rows)
+    lines = ["# fj-bench summary", ""]
+    provenance = provenance_warnings(rows)
+    for warning in provenance + power_warnings(summaries, comparisons):
+        lines += [f"- ⚠ {warning}"]
+    if not provenance:
+        lines += [f"- Provenance: every row from commit {commits[0]}, clean tree."]
+    lines += ["", single_draw_line(groups), "",
+              f"Rebuilt by `fj-bench run {' / '.join(plans)} --out {folder}` (which resumes the rows already in "
+              f"runs.jsonl) or, from the rows alone, `fj-bench report {folder}`.", "",
+              f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "
+              f"plan(s) {', '.join(plans)}; git commit(s) {', '.join(commits)}.", ""]
+    lines += _definitions(rows)
     by_table = defaultdict(list)
     for summary in summaries:
         by_table[(summary.scenario, summary.budget)].append(summary)
+    compared = {(c.scenario, c.budget): c for c in comparisons}
     for (scenario, budget), table in by_table.items():
-        lines += [f"## {scenario}, budget {budget}", "",
-                  "| tuner | runs | err | median [IQR] J | best | worst | SE | gap | success | ERT | score "
-                  "| p (Holm) | A12 | vs afsa | wall s | evals/s |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-        for s in table:
-            name = f"*{s.tuner}*" if s.kind == "reference" else s.tuner
-            lines.append(
-                f"| {name} | {s.runs} | {s.errors} | {_number(s.median)} [{_number(s.q1)}, {_number(s.q3)}] "
-                f"| {_number(s.best)} | {_number(s.worst)} | {_number(s.median_se, 2)} | {_number(s.median_gap, 2)} "
-                f"| {_number(s.success_rate, 2)} | {_number(s.ert, 3)} | {_number(s.score_vs_random, 2)} "
-                f"| {_number(s.p_holm, 2)} | {_number(s.a12, 2)} | {s.verdict} | {_number(s.median_wall_s, 3)} "
-                f"| {_number(s.evaluations_per_s, 3)} |")
-        lines += ["", "Per joint (1 / ... / 6) at each tuner's median run:", "",
+        lines += [f"## {scenario}, budget {budget}", ""]
+        lines += _untuned_table(table)
+        if (scenario, budget) in compared:
+            lines += _comparison_lines(compared[(scenario, budget)])
+        lines += _cost_table(table)
+        lines += ["Per joint (1 / ... / 6) at each tuner's median run:", "",
                   "| tuner | ripple [N·mm] | settling [s] | tracking RMS [mrad] |", "|---|---|---|---|"]
         for s in table:
             lines.append(f"| {s.tuner} | {_joints(s.ripple_Nmm)} | {_joints(s.settling_s)} "
@@ -149,6 +242,70 @@ def markdown(summaries, rows, directory=None) -> str:
         lines += ["## Errors", ""] + [f"- {r['tuner']} / {r['scenario']} / seed {r['seed']} / budget "
                                       f"{r['budget']}: {r['error']}" for r in errors] + [""]
     return "\n".join(lines)
+
+
+def _untuned_table(table) -> list:
+    if not any(s.tuner == stats.UNTUNED for s in table):
+        return [f"No untuned (`{stats.UNTUNED}`) row for this table: no \"better than untuned?\" test.", ""]
+    lines = [f"Better than untuned (`{stats.UNTUNED}`)?", "",
+             "| tuner | n | median J [95% CI] | Δ vs untuned [95% CI] | A12 | p | p (Holm) | better than untuned? |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in table:
+        name = f"*{s.tuner}*" if s.kind == "reference" else s.tuner
+        over = f"{s.runs - s.errors} seeds" if s.kind == "tuner" else "1 row" + (
+            f", {s.draws} draws" if s.untuned_over == "draws" else "")
+        answer = "anchor" if s.tuner == stats.UNTUNED else VERDICT_WORDS.get(s.verdict, s.verdict)
+        difference = "-" if not math.isfinite(s.untuned_difference) else (
+            f"{_number(s.untuned_difference, 3)} "
+            f"{_interval(s.untuned_difference_ci_low, s.untuned_difference_ci_high, 3)}")
+        interval = _interval(s.median_ci_low, s.median_ci_high)
+        lines.append(f"| {name} | {over} | {_number(s.median)} {'(one value)' if interval == '-' else interval} "
+                     f"| {difference} "
+                     f"| {_number(s.a12, 2)} | {_number(s.p_raw, 2)} | {_number(s.p_holm, 2)} | {answer} |")
+    return lines + [""]
+
+
+def _comparison_lines(comparison) -> list:
+    if len(comparison.tuners) < 2:
+        return []
+    seeds = sorted(set(comparison.seeds.values()))
+    over = (f"{seeds[0]} seeds (blocks)" if comparison.design == "friedman"
+            else f"{sum(comparison.seeds.values())} runs (seeds per tuner: {', '.join(map(str, seeds))})")
+    statistic = "" if not math.isfinite(comparison.omnibus_statistic) else \
+        f"{'χ²' if comparison.design == 'friedman' else 'H'} = {_number(comparison.omnibus_statistic, 3)}, "
+    lines = [f"Omnibus: {comparison.omnibus_test} over {over} of {len(comparison.tuners)} tuners: "
+             f"{statistic}p = {_number(comparison.omnibus_p, 2)}.", "",
+             f"All {len(comparison.pairs)} pairs ({'signed-rank' if comparison.design == 'friedman' else 'rank-sum'}"
+             ", Holm over the pairs; Δ = first − second, median [95% CI]):", "",
+             "| first | second | Δ [95% CI] | p | p (Holm) | better |", "|---|---|---|---|---|---|"]
+    for pair in sorted(comparison.pairs, key=lambda p: (p.p_holm, p.first, p.second)):
+        lines.append(f"| {pair.first} | {pair.second} | {_number(pair.difference, 3)} "
+                     f"{_interval(pair.ci_low, pair.ci_high, 3)} | {_number(pair.p, 2)} | {_number(pair.p_holm, 2)} "
+                     f"| {pair.result} |")
+    groups = "; ".join("{" + ", ".join(clique) + "}" for clique in comparison.cliques) or "none"
+    ranks = ", ".join(f"{name} {comparison.mean_ranks[name]:.2f}" for name in comparison.tuners)
+    lines += ["", f"Mean ranks (1 = best): {ranks}. Groups of which no pair differs after Holm: {groups}.", "",
+              f"![critical-difference diagram]({cd_file_name(comparison.scenario, comparison.budget)})", ""]
+    return lines
+
+
+def _cost_table(table) -> list:
+    lines = ["| tuner | runs | err | evals | CPU s | episodes | median [IQR] J | draw median | diverged | best "
+             "| worst | SE | gap | success | ERT | score | 1-draw shift / seed IQR | wall s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for s in table:
+        name = f"*{s.tuner}*" if s.kind == "reference" else s.tuner
+        good = s.runs - s.errors
+        diverged = f"{s.diverged_draws} / {s.draws}" if s.draws else "n/a"
+        shift = "-" if s.kind == "reference" else f"{_number(s.max_draw_shift, 2)} / {_number(s.seed_iqr, 2)}"
+        lines.append(
+            f"| {name} | {s.runs} | {s.errors} | {_number(s.median_evaluations)} "
+            f"| {_recorded(s.median_cpu_s, s.cpu_s_rows, good)} | {_recorded(s.median_episodes, s.episodes_rows, good)} "
+            f"| {_number(s.median)} [{_number(s.q1)}, {_number(s.q3)}] | {_number(s.draw_median)} | {diverged} "
+            f"| {_number(s.best)} | {_number(s.worst)} | {_number(s.median_se, 2)} | {_number(s.median_gap, 2)} "
+            f"| {_number(s.success_rate, 2)} | {_number(s.ert, 3)} | {_number(s.score_vs_untuned, 2)} | {shift} "
+            f"| {_number(s.median_wall_s, 3)} |")
+    return lines + [""]
 
 
 def _reported_points_table(rows) -> list:

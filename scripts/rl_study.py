@@ -427,8 +427,9 @@ def bench_lines(bench: Path) -> list[str]:
         return [f"No fj-bench results in {bench}: {command} writes them."]
     lines = [f"`ppo-tuner` runs in fj-bench beside the other tuners at the same budget, every env step one "
              f"evaluation; from {command}. Validated J of the final incumbent, median [IQR] over seeds, "
-             "SE of the validation mean, and the verdict against `afsa`:", "",
-             "| scenario | budget | tuner | runs | median [IQR] J | SE | vs afsa |", "|---|---|---|---|---|---|---|"]
+             "SE of the validation mean, and the answer to \"better than untuned?\" (the bench's summary.md):", "",
+             "| scenario | budget | tuner | runs | median [IQR] J | SE | better than untuned? |",
+             "|---|---|---|---|---|---|---|"]
     with summary.open() as handle:
         for row in csv.DictReader(handle):
             name = row["tuner"] if row["kind"] == "tuner" else f"*{row['tuner']}*"

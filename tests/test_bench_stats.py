@@ -201,3 +201,4 @@ def test_enough_seeds_give_no_power_warning():
     top = markdown(summaries, rows, comparisons=[comparison]).split("## toy")[0]
     assert "Too few seeds" not in top
     assert by_name(summaries)["good"].verdict == "better"
+    assert "| good | **better**, -0.465 [" in top and "| other | worse, 1.03 [" in top  # the overview leads

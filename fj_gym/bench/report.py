@@ -218,6 +218,7 @@ def markdown(summaries, rows, directory=None, comparisons=()) -> str:
               f"runs.jsonl) or, from the rows alone, `fj-bench report {folder}`.", "",
               f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "
               f"plan(s) {', '.join(plans)}; git commit(s) {', '.join(commits)}.", ""]
+    lines += _overview(summaries)
     lines += _definitions(rows)
     by_table = defaultdict(list)
     for summary in summaries:
@@ -242,6 +243,28 @@ def markdown(summaries, rows, directory=None, comparisons=()) -> str:
         lines += ["## Errors", ""] + [f"- {r['tuner']} / {r['scenario']} / seed {r['seed']} / budget "
                                       f"{r['budget']}: {r['error']}" for r in errors] + [""]
     return "\n".join(lines)
+
+
+def _overview(summaries) -> list:
+    """The answer to "better than untuned?" of every tuner (rows) at every table (columns), first in summary.md."""
+    tables = list(dict.fromkeys((s.scenario, s.budget) for s in summaries))
+    names = list(dict.fromkeys(s.tuner for s in summaries if s.tuner != stats.UNTUNED))
+    if not names or not any(s.tuner == stats.UNTUNED for s in summaries):
+        return []
+    cells = {(s.tuner, s.scenario, s.budget): s for s in summaries}
+    lines = [f"Better than untuned (`{stats.UNTUNED}`)? The answer (Holm-corrected signed-rank test), then Δ = "
+             "median J − J_untuned [95% CI]:", "",
+             "| tuner | " + " | ".join(f"{scenario}, budget {budget}" for scenario, budget in tables) + " |",
+             "|---|" + "---|" * len(tables)]
+    for name in names:
+        entries = []
+        for scenario, budget in tables:
+            s = cells.get((name, scenario, budget))
+            entries.append("-" if s is None or not math.isfinite(s.untuned_difference) else
+                           f"{VERDICT_WORDS.get(s.verdict, s.verdict)}, {_number(s.untuned_difference, 3)} "
+                           f"{_interval(s.untuned_difference_ci_low, s.untuned_difference_ci_high, 3)}")
+        lines.append(f"| {name} | " + " | ".join(entries) + " |")
+    return lines + [""]
 
 
 def _untuned_table(table) -> list:

@@ -168,14 +168,10 @@ def test_mixed_commits_and_dirty_trees_are_flagged_and_one_clean_commit_is_not()
 def test_cost_columns_show_cpu_seconds_and_episodes_where_rows_have_them():
     old = [untuned()] + [row("a", s, 1.0) for s in range(3)]
     new = [untuned()] + [row("a", s, 1.0, cpu_s=10.0 + s, episodes=400) for s in range(3)]
-    old_line = next(line for line in markdown(*_marked(old), comparisons=[]).splitlines() if line.startswith("| a | 3 | 0 |"))
-    new_line = next(line for line in markdown(*_marked(new), comparisons=[]).splitlines() if line.startswith("| a | 3 | 0 |"))
+    old_line, new_line = (next(line for line in markdown(table(rows)[0], rows).splitlines()
+                               if line.startswith("| a | 3 | 0 |")) for rows in (old, new))
     assert old_line.startswith("| a | 3 | 0 | 50 | n/a | n/a |")
     assert new_line.startswith("| a | 3 | 0 | 50 | 11 | 400 |") and new_line.endswith("| 2 |")  # wall last
-
-
-def _marked(rows):
-    return table(rows)[0], rows
 
 
 def test_a_plan_whose_seeds_cannot_reach_significance_says_so_at_the_top(tmp_path):

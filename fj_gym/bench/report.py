@@ -153,7 +153,9 @@ def _number(value, digits=4) -> str:
 
 
 def _interval(low, high, digits=4) -> str:
-    return "-" if not (math.isfinite(low) and math.isfinite(high)) else f"[{_number(low, digits)}, {_number(high, digits)}]"
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return "-"
+    return f"[{_number(low, digits)}, {_number(high, digits)}]"
 
 
 def _recorded(value, count, runs, digits=3) -> str:
@@ -323,7 +325,8 @@ def _cost_table(table) -> list:
         shift = "-" if s.kind == "reference" else f"{_number(s.max_draw_shift, 2)} / {_number(s.seed_iqr, 2)}"
         lines.append(
             f"| {name} | {s.runs} | {s.errors} | {_number(s.median_evaluations)} "
-            f"| {_recorded(s.median_cpu_s, s.cpu_s_rows, good)} | {_recorded(s.median_episodes, s.episodes_rows, good)} "
+            f"| {_recorded(s.median_cpu_s, s.cpu_s_rows, good)} "
+            f"| {_recorded(s.median_episodes, s.episodes_rows, good)} "
             f"| {_number(s.median)} [{_number(s.q1)}, {_number(s.q3)}] | {_number(s.draw_median)} | {diverged} "
             f"| {_number(s.best)} | {_number(s.worst)} | {_number(s.median_se, 2)} | {_number(s.median_gap, 2)} "
             f"| {_number(s.success_rate, 2)} | {_number(s.ert, 3)} | {_number(s.score_vs_untuned, 2)} | {shift} "

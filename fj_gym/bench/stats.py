@@ -480,7 +480,10 @@ def _omnibus(design: str, matrix: list) -> tuple:
             return "signed-rank (two tuners)", math.nan, signed_rank_p(np.subtract(*matrix))
         return "rank-sum (two tuners)", math.nan, rank_sum_p(*matrix)
     name = "Friedman" if design == "friedman" else "Kruskal-Wallis"
-    tied = np.all(np.ptp(np.array(matrix), axis=0) == 0) if design == "friedman" else np.ptp(np.concatenate(matrix)) == 0
+    if design == "friedman":
+        tied = bool(np.all(np.ptp(np.array(matrix), axis=0) == 0))
+    else:
+        tied = bool(np.ptp(np.concatenate(matrix)) == 0)
     if tied:  # every tuner equal (within every seed for Friedman): nothing to rank, the test cannot reject
         return name, 0.0, 1.0
     result = scipy_stats.friedmanchisquare(*matrix) if design == "friedman" else scipy_stats.kruskal(*matrix)

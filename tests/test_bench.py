@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from fj_gym.bench import plans, runner
-from fj_gym.bench.storage import RUNS_FILE, RunStore, cell_key, read_runs
+from fj_gym.bench.storage import RUNS_FILE, RunStore, cell_key, measures_the_machine, read_runs
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = "fj_gym.bench.testing"
@@ -30,8 +30,8 @@ def _cli(*args, **kwargs):
 
 
 def _comparable(rows):
-    """Rows keyed by cell, without the fields that measure time."""
-    return {cell_key(r): {k: v for k, v in r.items() if "wall" not in k} for r in rows}
+    """Rows keyed by cell, without the fields that measure the machine."""
+    return {cell_key(r): {k: v for k, v in r.items() if not measures_the_machine(k)} for r in rows}
 
 
 @pytest.fixture(scope="module")

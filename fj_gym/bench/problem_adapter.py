@@ -3,8 +3,9 @@
 The tuner sees the unit box; each point u maps onto the gains box as
 x = low + u (high - low). The adapter also keeps what the harness needs and
 the tuner must not see: the incumbent (best in-sample gains) after every
-charged evaluation, for the anytime checkpoints, and the wall time spent
-inside the wrapped problem, for the overhead figure.
+charged evaluation, for the anytime checkpoints and the best-so-far trace
+(`improvements`), and the wall time spent inside the wrapped problem, for the
+overhead figure.
 """
 from __future__ import annotations
 
@@ -91,3 +92,17 @@ class UnitBoxProblem:
             return None
         k = min(int(evaluations), len(self._incumbents)) - 1
         return self._incumbents[k], self._incumbent_costs[k]
+
+    def improvements(self) -> list:
+        """The best-so-far training cost as a step function: [evaluations, cost] pairs.
+
+        One pair at the first charged evaluation, then one at each charged evaluation
+        whose cost is strictly below every earlier one; between pairs the best cost is
+        that of the pair before. Empty before the first evaluation. A cost is +inf while
+        every evaluation so far failed.
+        """
+        pairs = []
+        for evaluations, cost in enumerate(self._incumbent_costs, start=1):
+            if not pairs or cost < pairs[-1][1]:
+                pairs.append([evaluations, cost])
+        return pairs

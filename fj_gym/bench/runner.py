@@ -1,8 +1,9 @@
 """Cells of a plan, the function that runs one cell, and the executors that run many.
 
 A cell is one (tuner, scenario, seed, budget); `run_cell` is a pure function
-of it (same cell, same row, apart from wall times), which is what makes 1 vs
-N workers and process pool vs Dask give the same rows. Executors are
+of it (same cell, same row, apart from the wall and CPU seconds:
+`storage.measures_the_machine`), which is what makes 1 vs N workers and
+process pool vs Dask give the same rows. Executors are
 `concurrent.futures.ProcessPoolExecutor` (default) and `dask.distributed`;
 the parent process alone writes results. Workers end with the parent, on
 ``kill -9`` too: pool workers by `_end_with_parent`, the worker processes of
@@ -128,8 +129,13 @@ def tuner_settings(name: str, overrides: dict) -> dict:
 
 
 def run_cell(cell: Cell, source: Provenance) -> dict:
-    """Run one cell and return its flat row; any exception becomes the row's ``error``."""
+    """Run one cell and return its flat row; any exception becomes the row's ``error``.
+
+    ``cpu_s`` is measured here, in the process that runs the cell (a pool or Dask worker):
+    see `cpu_seconds` for what it counts.
+    """
     started = time.perf_counter()
+    cpu_started = cpu_seconds()
     row = {"plan": cell.plan, "kind": cell.kind, "tuner": cell.tuner, "scenario": cell.scenario,
            "seed": cell.seed, "budget": cell.budget, "error": None}
     problem = None
@@ -148,14 +154,47 @@ def run_cell(cell: Cell, source: Provenance) -> dict:
         row["traceback_tail"] = traceback.format_exc(limit=-3)[-2000:]
     finally:
         if problem is not None:
+            row["episodes"] = simulated_episodes(problem)
             try:
                 problem.close()
             except Exception:  # noqa: BLE001 - closing cannot undo a finished row
                 pass
     row["wall_s"] = time.perf_counter() - started
+    row["cpu_s"] = cpu_seconds() - cpu_started
     row.update({f"version_{name}": value for name, value in source.versions.items()})
     row["git_commit"], row["git_dirty"] = source.git_commit, source.git_dirty
     return row
+
+
+def cpu_seconds() -> float:
+    """CPU seconds, user and system, of this process and of its ended children [s].
+
+    `time.process_time` counts every thread of the process (numba's included), so in a
+    worker it holds the cell's own work and whatever else that worker runs at the same time
+    (a Dask worker's own threads; other cells on a Dask worker with several threads);
+    ``RUSAGE_CHILDREN`` adds the subprocesses that ended and were waited for.
+    """
+    seconds = time.process_time()
+    try:
+        import resource
+    except ImportError:  # not on Windows: no child processes are counted there
+        return seconds
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return seconds + children.ru_utime + children.ru_stime
+
+
+def simulated_episodes(problem) -> int | None:
+    """Episodes the problem ran: ``train_size`` per charged evaluation plus the held-out ones.
+
+    The charged evaluations are the problem's own count (a reference row's one training-set
+    score included). Not counted: cache hits (nothing runs), the no-PID run each draw's J is
+    normalised by (cached per draw), and the one-by-one reruns of a batch whose call raised.
+    None for a problem without ``train_size`` (episodes per evaluation unknown).
+    """
+    per_evaluation = getattr(problem, "train_size", None)
+    if per_evaluation is None:
+        return None
+    return int(problem.evaluations) * int(per_evaluation) + int(getattr(problem, "validation_evaluations", 0))
 
 
 def _validated_fields(validation, index: int) -> dict:
@@ -183,6 +222,7 @@ def _score_reference(cell: Cell, problem, row: dict) -> None:
                failed_evaluations=0, stop="{}", train_best_cost=float(costs[0]), best_gains=gains.tolist(),
                best_gains_unit=unit.tolist(), **_validated_fields(validation, 0),
                checkpoint_evals=[], checkpoint_val_cost=[], checkpoint_val_se=[], checkpoint_train_cost=[],
+               improvements=[],
                validate_wall_s=time.perf_counter() - started, evaluate_wall_s=0.0, tuner_wall_s=0.0,
                validation_evaluations=int(getattr(problem, "validation_evaluations", 0)))
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
@@ -200,8 +240,9 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
     try:
         result = optimizers.minimize_problem(tuner, unit_problem)
     finally:
-        # What was charged before a raise is still reported.
-        row.update(evaluations=int(problem.evaluations), evaluate_wall_s=unit_problem.evaluate_wall_s)
+        # What was charged before a raise is still reported, its trace too.
+        row.update(evaluations=int(problem.evaluations), evaluate_wall_s=unit_problem.evaluate_wall_s,
+                   improvements=unit_problem.improvements())
     row.update(failed_evaluations=int(result.failed_evaluations), stop=json.dumps(result.stop, default=repr),
                tuner_wall_s=float(result.wall_s))
     if unit_problem.incumbent_at(unit_problem.charged) is None:

@@ -25,6 +25,15 @@ RUNS_FILE = "runs.jsonl"
 KEY_FIELDS = ("tuner", "scenario", "seed", "budget")
 
 
+def measures_the_machine(field: str) -> bool:
+    """Whether a row field measures the machine (wall and CPU seconds) rather than the cell.
+
+    A cell is a pure function of its key and settings: two runs of it give the same row
+    apart from these fields.
+    """
+    return "wall" in field or field == "cpu_s"
+
+
 def cell_key(row: dict) -> tuple:
     """The identity of a cell in a row or a cell dict: (tuner, scenario, seed, budget)."""
     return tuple(row[name] for name in KEY_FIELDS)

@@ -61,6 +61,7 @@ class ToyProblem(FunctionProblem):
         self._centre = np.full(dim, 0.3)  # optimum in the unit box; paper-like gains sit near it
         self._train = _Draws(np.random.default_rng(seed), n_train, dim)
         self._validation = _Draws(np.random.default_rng(VALIDATION_SEED), n_validation, dim)
+        self.train_size = int(n_train)  # draws per charged evaluation, as TuningProblem's
         self.validation_evaluations = 0
 
     def _unit(self, X):

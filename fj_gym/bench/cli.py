@@ -5,6 +5,7 @@
     fj-bench run [PLAN] [--seeds N] [--budget N] [--tuners a,b] [--scenarios a,b] [--workers N]
                  [--out DIR] [--executor {process,dask}] [--dask-scheduler ADDRESS]
     fj-bench report DIR
+    fj-bench export DIR --format {ioh,csv} [--out OUT]
     fj-bench paper [--out results/paper] [--gains Kp,Ki,Kd] [--afsa-budget N] [--afsa-tries N] [--quick]
                    [--pid-form {scaled,raw}] [--pid-reference {demand,pre}]
 
@@ -50,6 +51,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-report", action="store_true", help="do not write the report at the end")
     report = commands.add_parser("report", help="rebuild summary.md/.csv and plots from DIR/runs.jsonl")
     report.add_argument("directory", metavar="DIR")
+    _add_export_parser(commands)
     paper = commands.add_parser("paper", help="this model beside the paper's figures and tables (results/paper/)")
     paper.add_argument("--out", default=str(Path("results") / "paper"), help="output folder (default results/paper)")
     paper.add_argument("--gains", help="tuned Kp,Ki,Kd (default: the 'best (refined)' row of "
@@ -62,6 +64,17 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--pid-reference", help="the PID's torque error: demand (default, τ_d − τ_s) or pre "
                                                "(the paper's τ_pre − τ_s)")
     return parser
+
+
+def _add_export_parser(commands) -> None:
+    from .export import DEFAULT_OUT, EXPORT_FORMATS
+
+    export = commands.add_parser("export", help="DIR/runs.jsonl as IOHprofiler data or a Nevergrad-style CSV")
+    export.add_argument("directory", metavar="DIR")
+    export.add_argument("--format", required=True, choices=EXPORT_FORMATS, dest="export_format",
+                        help="ioh: IOHprofiler data (IOHanalyzer, iohinspector); csv: one line per run")
+    export.add_argument("--out", help="output folder (ioh) or file (csv); default DIR/"
+                                      + " or DIR/".join(DEFAULT_OUT[f] for f in EXPORT_FORMATS))
 
 
 def _names(text: str, known, what: str) -> list:
@@ -181,6 +194,22 @@ def command_report(args) -> int:
     return 0
 
 
+def command_export(args) -> int:
+    from .export import ExportError, export
+
+    directory = Path(args.directory)
+    if not directory.is_dir():
+        raise UsageError(f"DIR {directory}: not a folder")
+    try:
+        result = export(directory, args.export_format, args.out)
+    except ExportError as exc:
+        raise UsageError(str(exc)) from None
+    for line in result.warnings:
+        print(f"fj-bench export: warning: {line}", file=sys.stderr)
+    print(f"fj-bench: wrote {result.runs} runs as {args.export_format} to {result.out}")
+    return 0
+
+
 def _choice(value, option: str, allowed):
     if value is not None and value not in allowed:
         raise UsageError(f"{option} {value!r}: expected one of {', '.join(allowed)}")
@@ -233,6 +262,8 @@ def main(argv=None) -> int:
             return command_report(args)
         if args.command == "paper":
             return command_paper(args)
+        if args.command == "export":
+            return command_export(args)
         return command_run(args)
     except UsageError as exc:
         print(f"fj-bench: error: {exc}", file=sys.stderr)

@@ -177,7 +177,7 @@ def cpu_seconds() -> float:
     seconds = time.process_time()
     try:
         import resource
-    except ImportError:  # not on Windows: no child processes are counted there
+    except ImportError:  # POSIX only: on Windows the children are not counted
         return seconds
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     return seconds + children.ru_utime + children.ru_stime
@@ -194,7 +194,8 @@ def simulated_episodes(problem) -> int | None:
     per_evaluation = getattr(problem, "train_size", None)
     if per_evaluation is None:
         return None
-    return int(problem.evaluations) * int(per_evaluation) + int(getattr(problem, "validation_evaluations", 0))
+    charged = int(getattr(problem, "evaluations", 0))
+    return charged * int(per_evaluation) + int(getattr(problem, "validation_evaluations", 0))
 
 
 def _validated_fields(validation, index: int) -> dict:

@@ -65,6 +65,30 @@ def test_improvements_are_the_best_so_far_at_charged_evaluations():
     assert adapter.improvements() == [[1, 5.0], [3, 3.0], [5, 1.0]]
 
 
+def test_a_failed_first_evaluation_starts_the_trace_at_inf_and_exports(tmp_path):
+    def objective(X):
+        if X[0, 0] == 1.0:
+            raise RuntimeError("diverged")
+        return X[:, 0].copy()
+
+    adapter = UnitBoxProblem(FunctionProblem(objective, [[0.0, 10.0]], budget=5), native=True)
+    for point in ([1.0], [5.0], [2.0]):
+        adapter.evaluate(np.array([point]))
+    assert adapter.improvements() == [[1, math.inf], [2, 5.0], [3, 2.0]]
+    pytest.importorskip("ioh")
+    iohinspector = pytest.importorskip("iohinspector")
+    row = {"plan": "t", "kind": "tuner", "tuner": "random", "scenario": "toy", "seed": 4, "budget": 5, "dim": 1,
+           "evaluations": 4, "error": None, "improvements": adapter.improvements()}
+    RunStore(tmp_path).append(row)  # +inf is stored as null
+    assert read_runs(tmp_path / RUNS_FILE)[0]["improvements"][0] == [1, None]
+    assert main(["export", str(tmp_path), "--format", "ioh"]) == 0
+    manager = iohinspector.DataManager()
+    manager.add_folder(str(tmp_path / "ioh"))
+    assert manager.overview["evals"].to_list() == [4] and manager.overview["best_y"].to_list() == [2.0]
+    trace = manager.load(monotonic=True)
+    assert [[int(e), y] for e, y in zip(trace["evaluations"], trace["raw_y"])] == [[2, 5.0], [3, 2.0]]
+
+
 def test_rows_keep_trace_episodes_and_cpu_seconds(results):
     rows = [r for r in _rows(results) if "improvements" in r and r["error"] is None]
     assert len(rows) == 2 * 3 * len(SEEDS)
@@ -92,7 +116,7 @@ def test_ioh_export_reads_back_in_iohinspector(results, tmp_path, capsys):
     out = tmp_path / "ioh"
     assert main(["export", str(results), "--format", "ioh", "--out", str(out)]) == 0
     warnings = capsys.readouterr().err.splitlines()
-    assert len(warnings) == 2 and "1 rows without `improvements`" in warnings[0] and "error" in warnings[1]
+    assert len(warnings) == 2 and "1 row without `improvements`" in warnings[0] and "error" in warnings[1]
     manager = iohinspector.DataManager()
     manager.add_folder(str(out))
     overview = manager.overview.sort("data_id")

@@ -120,10 +120,10 @@ def traced_rows(rows: list[dict]) -> tuple[list[dict], tuple]:
             kept.append(row)
     warnings = []
     if untraced:
-        warnings.append(f"skipped {len(untraced)} rows without `improvements` (written before rows kept "
+        warnings.append(f"skipped {_rows(len(untraced))} without `improvements` (written before rows kept "
                         f"their trace; rerun the plan into a fresh folder), e.g. {_cell(untraced[0])}")
     if failed:
-        warnings.append(f"skipped {len(failed)} rows with an error, e.g. {_cell(failed[0])}")
+        warnings.append(f"skipped {_rows(len(failed))} with an error, e.g. {_cell(failed[0])}")
     return kept, tuple(warnings)
 
 
@@ -133,6 +133,10 @@ def check_improvements(row: dict) -> None:
     if marks[0] != 1 or any(b <= a for a, b in zip(marks, marks[1:])) or marks[-1] > row["evaluations"]:
         raise ExportError(f"{_cell(row)}: `improvements` is not a trace of {row['evaluations']} evaluations "
                           f"(evaluations {marks[:5]}...)")
+
+
+def _rows(count: int) -> str:
+    return f"{count} row" + ("" if count == 1 else "s")
 
 
 def _cell(row: dict) -> str:

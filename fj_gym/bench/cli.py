@@ -190,7 +190,9 @@ def command_report(args) -> int:
         build_report(directory)
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from None
-    print(f"fj-bench: wrote summary.md, summary.csv, convergence.png, ecdf.png, gains.png in {directory}")
+    diagrams = sorted(path.name for path in directory.glob("cd_*.png"))
+    print(f"fj-bench: wrote summary.md, summary.csv, convergence.png, ecdf.png, gains.png"
+          f"{', ' + ', '.join(diagrams) if diagrams else ''} in {directory}")
     return 0
 
 

@@ -114,3 +114,8 @@ def _checked_clearance_mm(clearance_mm, bearing_radius_m) -> np.ndarray:
                              f"the bearing radius ({radius_mm[j]:g} mm): the journal radius R_J = R_B - c would "
                              f"be <= 0")
     return clearance
+
+
+#: Arm presets by name: builder(clearance_mm, payload_kg, **overrides) -> ArmModel. A task file's
+#: `[arm] preset` and `fj_gym.task.arm_source.ArmSource` name them.
+ARM_PRESETS = {"paper": paper_arm}

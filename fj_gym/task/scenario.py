@@ -55,6 +55,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import N_JOINTS, SWEEP_CLEARANCES_MM
+from .arm_source import PAPER_ARM, ArmSource
 from .cache import LRUCache
 
 _ZERO3 = np.zeros(3)
@@ -127,6 +128,8 @@ class Scenario:
         friction_scale: multiplies the plant's journal friction coefficients μ_s, μ_d [-]
             (1 = the model defaults, 0 = frictionless contact); the nominal model has no friction.
         seed: seed for the episode's random draws (sensor noise, ...).
+        arm_source: where the plant and the nominal model come from (`ArmSource`: a preset or a
+            URDF, with overrides); default the `paper` preset.
     """
 
     name: str = "paper"
@@ -146,6 +149,7 @@ class Scenario:
     ramp_s: float = 0.5
     friction_scale: float = 1.0
     seed: int = 0
+    arm_source: ArmSource = PAPER_ARM
 
     def __post_init__(self):
         def put(name, value):
@@ -161,6 +165,8 @@ class Scenario:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed: expected a nonnegative integer, got {self.seed!r}")
         put("seed", int(self.seed))
+        if not isinstance(self.arm_source, ArmSource):
+            raise ValueError(f"arm_source: expected an ArmSource, got {type(self.arm_source).__name__}")
 
         if not self.duration_s > 0:
             raise ValueError(f"duration_s: must be > 0 (got {self.duration_s})")
@@ -239,16 +245,15 @@ class Scenario:
         return dataclasses.replace(self, **changes)
 
     def arm(self, **overrides):
-        """The plant: the paper ArmModel with this scenario's clearances and payload.
+        """The plant: the arm of `arm_source` (default the paper preset) with this scenario's
+        clearances and payload.
 
-        overrides: any further `paper_arm` keyword (ArmModel field or damping_ratio).
+        overrides: any further ArmModel field or damping_ratio.
         """
-        from ..presets import paper_arm
-
         for name in ("clearance_mm", "payload_kg"):
             if name in overrides:
                 raise ValueError(f"{name}: set it on the Scenario, not as an arm override")
-        arm = paper_arm(clearance_mm=self.clearance_mm, payload_kg=self.payload_kg, **overrides)
+        arm = self.arm_source.build(self.clearance_mm, self.payload_kg, **overrides)
         if self.friction_scale != 1.0:
             arm = arm.replace(mu_static=arm.mu_static * self.friction_scale,
                               mu_dynamic=arm.mu_dynamic * self.friction_scale)
@@ -258,12 +263,10 @@ class Scenario:
         """The controller's nominal model: the same links (masses, COMs, inertias),
         rigid and clearance-free (c = 0 in every joint), carrying
         nominal_payload_kg, not the plant's payload."""
-        from ..presets import paper_arm
-
         for name in ("clearance_mm", "payload_kg"):
             if name in overrides:
                 raise ValueError(f"{name}: the nominal model is clearance-free and carries nominal_payload_kg")
-        return paper_arm(clearance_mm=0.0, payload_kg=self.nominal_payload_kg, **overrides)
+        return self.arm_source.build(0.0, self.nominal_payload_kg, **overrides)
 
     def impact(self):
         """(t_start [s], duration [s], peak [N], direction (3,)) as `make_arm_system` takes it,
@@ -363,7 +366,7 @@ def inverse_dynamics(arm, q, qd, qdd) -> np.ndarray:
 #: The Scenario fields the reference depends on (scenario draws that differ only in the
 #: impact, clearances or friction share one cached reference).
 _REFERENCE_FIELDS = ("duration_s", "control_period_s", "q0", "amplitudes_rad", "periods_s", "phases_rad",
-                     "ramp_s", "nominal_payload_kg")
+                     "ramp_s", "nominal_payload_kg", "arm_source")
 
 
 REFERENCE_CACHE_SIZE = 32

@@ -166,10 +166,16 @@ def resolved_env_kwargs(config: TrainConfig, hyperparams: dict) -> dict:
 
     The training distribution is `randomize`, `scenario_set` and `set_size` together: a config
     naming any of them replaces all three of the YAML's (a plain `scenario_set="train"` is the
-    set's 8 draws, not the YAML's randomized sample).
+    set's 8 draws, not the YAML's randomized sample). A config's `task_file` replaces the YAML's
+    scenario and distribution: the training env draws the file's `[train]` set.
     """
     kwargs = dict(hyperparams.get("env_kwargs") or {})
     override = dict(config.env_kwargs)
+    if override.get("task_file") is not None:
+        # the task file is the scenario and the training distribution (its [train] set), unless the
+        # config names a distribution key itself
+        kwargs.pop("scenario", None)
+        override.setdefault("scenario_set", "train")
     if any(key in override for key in DISTRIBUTION_KEYS):
         for key in DISTRIBUTION_KEYS:
             kwargs.pop(key, None)
@@ -405,6 +411,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--n-envs", type=int, help="sub-envs of the vector env (default: the YAML's n_envs)")
     parser.add_argument("--hyperparams", help="rl-zoo3 YAML (default baselines/rl/hyperparams/<algo>.yml)")
     parser.add_argument("--scenario", help="registered scenario name (paper, short, clearance-0.5, ...)")
+    parser.add_argument("--task-file", metavar="TASK.toml",
+                        help="a task file (docs/task-file.md): arm, scenario, gain box and the [train] set to "
+                             "train on (excludes --scenario)")
     parser.add_argument("--clearance-mm", type=float, help="radial clearance of every joint [mm]")
     parser.add_argument("--payload-kg", type=float, help="payload [kg]")
     parser.add_argument("--segment-s", type=float, help="scheduling segment [s]")
@@ -422,12 +431,26 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _task_file(path: str) -> str:
+    """The task file's absolute path, after loading it: a bad file is a UsageError (one line)."""
+    from fj_gym.task.task_file import load_task
+
+    try:
+        return load_task(path).path
+    except ValueError as exc:
+        raise UsageError(f"--task-file: {exc}") from None
+
+
 def config_from_args(args) -> TrainConfig:
     env_kwargs = {}
     for option, key in (("scenario", "scenario"), ("clearance_mm", "clearance_mm"), ("payload_kg", "payload_kg"),
                         ("segment_s", "segment_s")):
         if getattr(args, option) is not None:
             env_kwargs[key] = getattr(args, option)
+    if args.task_file is not None:
+        if args.scenario is not None:
+            raise UsageError("--task-file and --scenario exclude each other (the task file sets the scenario)")
+        env_kwargs["task_file"] = _task_file(args.task_file)
     if args.set_size is not None and (args.set_size < 1 or args.scenario_set != "train"):
         raise UsageError(f"--set-size: expected a positive size with --scenario-set train, got {args.set_size}")
     if args.randomize:

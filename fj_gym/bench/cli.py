@@ -42,6 +42,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--budget", type=int, help="charged evaluations per cell (replaces the plan's budgets)")
     run.add_argument("--tuners", help="comma-separated tuner names (replaces the plan's)")
     run.add_argument("--scenarios", help="comma-separated scenario names (replaces the plan's)")
+    run.add_argument("--task-file", metavar="TASK.toml", help="a task file (docs/task-file.md): its problem replaces "
+                     "the plan's scenarios (or joins --scenarios), named task:<its absolute path>")
     run.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel cells")
     run.add_argument("--out", help="result folder (default ./fj-bench-results/PLAN; a rerun resumes it)")
     run.add_argument("--executor", choices=("process", "dask"), default="process")
@@ -136,6 +138,11 @@ def command_run(args) -> int:
     if args.dask_scheduler and args.executor != "dask":
         raise UsageError("--dask-scheduler needs --executor dask")
     scenarios = _names(args.scenarios, plans.PROBLEM_FACTORIES, "scenarios") if args.scenarios else None
+    if args.task_file is not None:
+        try:
+            scenarios = (scenarios or []) + [plans.register_task_file(args.task_file)]
+        except ValueError as error:
+            raise UsageError(f"--task-file: {error}") from None
     out = _writable_folder(Path(args.out) if args.out else Path("fj-bench-results") / plan.name)
     known_tuners = plans.available_tuners()  # imports every tuner library: after the cheap checks
     tuners = _names(args.tuners, known_tuners, "tuners") if args.tuners else None

@@ -59,7 +59,20 @@ class ProblemFactory:
     description: str
 
 
-PROBLEM_FACTORIES: dict[str, ProblemFactory] = {}
+class _ProblemRegistry(dict):
+    """The factories by name; a `task:<path>` name not registered yet (in a fresh bench worker
+    process) is registered on first use, from the task file it names."""
+
+    def __missing__(self, name):
+        if isinstance(name, str) and name.startswith(TASK_PREFIX):
+            register_task_file(name[len(TASK_PREFIX):])
+            return dict.__getitem__(self, name)
+        raise KeyError(name)
+
+
+PROBLEM_FACTORIES: dict[str, ProblemFactory] = _ProblemRegistry()
+#: problem names of task files: `task:` and the file's absolute path (`register_task_file`)
+TASK_PREFIX = "task:"
 
 
 def register_problem_factory(name: str, make_problem: Callable, description: str) -> None:
@@ -70,16 +83,32 @@ def register_problem_factory(name: str, make_problem: Callable, description: str
 
 @dataclass(frozen=True)
 class _EnvProblemFactory:
-    """Picklable factory of `fj_gym.TuningProblem` for one env scenario."""
+    """Picklable factory of `fj_gym.TuningProblem` for one env scenario, or for a task file (its gains,
+    box, sets and arm are the file's)."""
 
-    scenario: str
+    scenario: str | None
     per_joint: bool = False
+    task_file: str | None = None
 
     def __call__(self, budget: int, seed: int, validation_size: int | None = None):
         from fj_gym import TuningProblem
 
-        return TuningProblem({"scenario": self.scenario, "per_joint": self.per_joint}, budget=budget, seed=seed,
-                             validation_size=validation_size)
+        env = {"task_file": self.task_file} if self.task_file else {"scenario": self.scenario,
+                                                                    "per_joint": self.per_joint}
+        return TuningProblem(env, budget=budget, seed=seed, validation_size=validation_size)
+
+
+def register_task_file(path) -> str:
+    """Register the task file's problem as `task:<absolute path>` and return that name; ValueError
+    (one line naming the file and the key) for a bad file."""
+    from ..task.task_file import load_task
+
+    task = load_task(path)
+    name = TASK_PREFIX + task.path
+    gains = f"{18 if task.per_joint else 3}-D gains"
+    register_problem_factory(name, _EnvProblemFactory(None, task.per_joint, task.path),
+                             f"the task file {task.path} ({task.scenario.arm_source.label()}); {gains}")
+    return name
 
 
 @dataclass(frozen=True)

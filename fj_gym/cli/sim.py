@@ -2,6 +2,7 @@
 
     fj-sim --scenario paper --clearance-mm 0.25 --gains 10,23,25 --json
     fj-sim --scenario paper --no-pid --plot results/fig9.png
+    fj-sim --task-file fj_gym/tasks/paper.toml --gains 10,23,25
 """
 from __future__ import annotations
 
@@ -75,12 +76,12 @@ def _plot_suffixes() -> set:
     return {f".{kind}" for kind in Figure().canvas.get_supported_filetypes()}
 
 
-def _run(scenario, gains, plot_path):
+def _run(scenario, gains, plot_path, weights=None):
     """(result dict, metrics, trajectory, wall [s]) of the scored run, plus the plot if asked for."""
     from ..task.episode import evaluate, run_scenario
 
     started = time.perf_counter()
-    metrics, traj = evaluate(scenario, gains)
+    metrics, traj = evaluate(scenario, gains, weights=weights)
     wall = time.perf_counter() - started
     result = metrics.to_dict()
     result.update({"scenario": scenario.name, "clearance_mm": np.asarray(scenario.clearance_mm).tolist(),
@@ -95,13 +96,27 @@ def _run(scenario, gains, plot_path):
     return result, metrics, traj, wall
 
 
+def _task(parser, path):
+    """The loaded task file of --task-file (None without it); a bad file exits 2 with its one line."""
+    if path is None:
+        return None
+    from ..task.task_file import load_task
+
+    try:
+        return load_task(path)
+    except ValueError as error:
+        parser.error(f"--task-file: {error}")
+
+
 def main(argv=None) -> int:
     """Run the CLI; 0 on success, 2 (one line on stderr) on a bad argument or configuration."""
     from ..task.scenario import SCENARIOS, make_scenario
     from .args import OneLineArgumentParser, output_path
 
     parser = OneLineArgumentParser(prog="fj-sim", description="One scored closed-loop run.")
-    parser.add_argument("--scenario", default="paper", help=f"one of {sorted(SCENARIOS)}")
+    parser.add_argument("--scenario", help=f"one of {sorted(SCENARIOS)} (default paper)")
+    parser.add_argument("--task-file", metavar="TASK.toml",
+                        help="a task file (docs/task-file.md): its arm, scenario and cost weights")
     parser.add_argument("--clearance-mm", type=float, default=None, help="clearance in every joint [mm]")
     parser.add_argument("--gains", type=_parse_gains, default=None, help="Kp,Ki,Kd (or 18 per-joint values)")
     parser.add_argument("--no-pid", action="store_true", help="run without the PID torque loop")
@@ -110,21 +125,28 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.no_pid and args.gains is not None:
         parser.error("--no-pid and --gains exclude each other")
+    if args.task_file is not None and args.scenario is not None:
+        parser.error("--task-file and --scenario exclude each other (the task file sets the scenario)")
+    task = _task(parser, args.task_file)
     try:
         overrides = {} if args.clearance_mm is None else {"clearance_mm": args.clearance_mm}
-        scenario = make_scenario(args.scenario, **overrides)
+        if task is not None:
+            scenario = task.scenario.replace(**overrides)
+        else:
+            scenario = make_scenario(args.scenario or "paper", **overrides)
         # Build the plant and the nominal model now: their checks (e.g. clearance < bearing radius)
         # must answer before the run, not as a traceback from inside it.
         scenario.arm()
         scenario.nominal_arm()
     except ValueError as error:
         from_clearance = args.clearance_mm is not None and str(error).startswith("clearance_mm")
-        parser.error(f"{'--clearance-mm' if from_clearance else '--scenario'}: {error}")
+        source = "--scenario" if task is None else "--task-file"
+        parser.error(f"{'--clearance-mm' if from_clearance else source}: {error}")
     if args.plot:
         output_path(parser, "--plot", args.plot, _plot_suffixes())
     gains = None if args.no_pid else (args.gains if args.gains is not None else np.array(PAPER_GAINS))
     try:
-        result, metrics, traj, wall = _run(scenario, gains, args.plot)
+        result, metrics, traj, wall = _run(scenario, gains, args.plot, None if task is None else task.weights)
     except ValueError as error:  # a configuration the checks above could not see
         parser.error(str(error))
     if args.json:

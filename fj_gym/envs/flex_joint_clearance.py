@@ -10,8 +10,9 @@ from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
 from ..task.cache import LRUCache
 from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
 from ..task.metrics import CostWeights, EpisodeMetrics
-from ..task.scenario_sets import check_set_name, scenario_set
+from ..task.scenario_sets import DEFAULT_DISTRIBUTION, check_set_name, scenario_set
 from ..task.scenario_sets import set_size as set_size_of
+from ..task.task_file import load_task
 from . import features
 from .options import apply_options, check_derived, check_options, controller_gains, numeric_array, resolve_scenario
 from .render import draw, to_rgb
@@ -122,10 +123,11 @@ class FlexJointClearanceEnv(gym.Env):
     | keyword | default | meaning |
     |---------|---------|---------|
     | `scenario` | `"paper"` | a registered scenario name (`paper`, `short`, `clearance-0` … `clearance-0.5`) or a `Scenario` |
+    | `task_file` | `None` | a TOML task file (docs/task-file.md): its arm, scenario, cost weights, gain box, `per_joint` and the sizes, jitter and ranges of its `train` and `validation` sets replace the defaults; the keywords below still win over it, except `scenario`, which it excludes |
     | `mode` | `"tuning"` | `"tuning"` or `"scheduling"` |
     | `per_joint` | `False` | 18-D per-joint gains instead of 3-D shared gains |
     | `normalize_actions` | `False` | action space [−1, 1] mapped onto the gain box |
-    | `segment_s` | `0.05` | scheduling segment [s], a whole number of 1 ms control ticks |
+    | `segment_s` | `0.05` | scheduling segment [s], a whole number of control ticks |
     | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
     | `pid_form` | `"scaled"` | the PID's form: `"scaled"` (κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s) or `"raw"` (the paper's κ(Kp e + Ki Σe + Kd Δe)); `ControllerGains.pid_form` |
@@ -181,20 +183,32 @@ class FlexJointClearanceEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
 
-    def __init__(self, scenario="paper", mode: str = "tuning", per_joint: bool = False,
+    def __init__(self, scenario=None, mode: str = "tuning", per_joint: bool | None = None,
                  normalize_actions: bool = False, segment_s: float = DEFAULT_SEGMENT_S,
                  weights: CostWeights | None = None, render_mode: str | None = None, clearance_mm=None,
                  payload_kg=None, impact_time_s=None, impact_peak_N=None, impact_duration_s=None,
                  impact_direction=None, friction_scale=None, randomize=None, scenario_set=None, set_size=None,
                  pid_form: str = DEFAULT_CONTROLLER_GAINS.pid_form,
-                 pid_reference: str = DEFAULT_CONTROLLER_GAINS.pid_reference):
-        self._base = resolve_scenario(scenario)
+                 pid_reference: str = DEFAULT_CONTROLLER_GAINS.pid_reference, task_file=None):
+        #: the loaded task file (None: the built-in defaults)
+        self.task = None if task_file is None else _task(task_file, scenario)
+        if self.task is not None:
+            scenario, weights = self.task.scenario, weights or self.task.weights
+            per_joint = self.task.per_joint if per_joint is None else per_joint
+        self._base = resolve_scenario("paper" if scenario is None else scenario)
+        per_joint = False if per_joint is None else per_joint
         #: the backstepping controller and its PID loop's form (default `ControllerGains` otherwise)
         self.controller_gains = controller_gains(pid_form, pid_reference)
         if scenario_set is not None:
             check_set_name(scenario_set)
         self.scenario_set = scenario_set
+        task_set = None if self.task is None or scenario_set is None else self.task.sets[scenario_set]
+        if set_size is None and task_set is not None:
+            set_size = task_set.size
         self.set_size = None if scenario_set is None else set_size_of(scenario_set, set_size)
+        #: the set's jitter around the base and its default randomize ranges (the task file's, if any)
+        self._set_distribution = DEFAULT_DISTRIBUTION if task_set is None else task_set.distribution
+        self._set_ranges = None if task_set is None else task_set.ranges
         self._set_draws = LRUCache(SET_DRAWS_CACHE_SIZE)
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
@@ -220,9 +234,12 @@ class FlexJointClearanceEnv(gym.Env):
         # Cross-field checks of the defaults and whole randomize ranges now, not at some reset.
         check_derived(self._base, self._defaults)
         self.gain_dim = 3 * N_JOINTS if self.per_joint else 3
-        # the paper's box (fj_gym.constants), per joint tiled over the joints; copies, writable
-        self.gain_low = np.tile(PID_LOW, N_JOINTS if self.per_joint else 1)
-        self.gain_high = np.tile(PID_HIGH, N_JOINTS if self.per_joint else 1)
+        # the paper's box (fj_gym.constants) or the task file's, per joint tiled over the joints; copies, writable
+        if self.task is not None:
+            self.gain_low, self.gain_high = self.task.gain_box(self.per_joint)
+        else:
+            self.gain_low = np.tile(PID_LOW, N_JOINTS if self.per_joint else 1)
+            self.gain_high = np.tile(PID_HIGH, N_JOINTS if self.per_joint else 1)
         if self.normalize_actions:
             self.action_space = spaces.Box(-1.0, 1.0, shape=(self.gain_dim,), dtype=np.float32)
         else:
@@ -331,12 +348,12 @@ class FlexJointClearanceEnv(gym.Env):
                 raise ValueError("draw: selects a draw of a scenario set; construct the env with scenario_set=...")
             self.scenario = apply_options(self._base, merged, self.np_random)
             return self.scenario
-        ranges = merged.pop("randomize", None) or None
+        ranges = merged.pop("randomize", None) or self._set_ranges
         base = apply_options(self._base, merged, None)
         key = (base, _ranges_key(ranges))
         draws = self._set_draws.get(key)
         if draws is None:
-            draws = scenario_set(base, self.scenario_set, self.set_size, ranges=ranges)
+            draws = scenario_set(base, self.scenario_set, self.set_size, self._set_distribution, ranges)
             self._set_draws.put(key, draws)
         if draw is None:
             draw = int(self.np_random.integers(len(draws)))
@@ -507,6 +524,16 @@ def metrics_info(metrics: EpisodeMetrics) -> dict:
         else:
             info[key] = value
     return info
+
+
+def _task(task_file, scenario):
+    """The loaded task file; ValueError led by `task_file` (or `scenario`, which it excludes)."""
+    if scenario is not None:
+        raise ValueError("scenario: a task file sets the scenario; give scenario or task_file, not both")
+    try:
+        return load_task(task_file)
+    except ValueError as error:
+        raise ValueError(f"task_file: {error}") from None
 
 
 def _ranges_key(ranges) -> tuple | None:

@@ -35,6 +35,7 @@ from optimizers.checks import as_batch, as_points_in_box
 
 from ..envs import ENV_ID
 from ..task.scenario_sets import set_size
+from ..task.task_file import load_task
 
 #: Most episodes simulated in one vector-env call (each holds ~2.5 MB of output buffers on `paper`).
 EPISODES_PER_CALL = 200
@@ -84,7 +85,12 @@ class TuningProblem(FunctionProblem):
         "train" (default): the cost is the mean J over the training set. None: one episode of
         the env's own scenario per candidate (K = 1).
     train_size, validation_size : int, optional
-        Draws in the training set (default 8) and the validation set (default 128).
+        Draws in the training set (default 8) and the validation set (default 128; a task file's
+        `[train] size` and `[validation] size` when one is given).
+    task_file : path, optional
+        A TOML task file (docs/task-file.md), given to every env as its `task_file` keyword: the
+        arm, the scenario, the cost weights, the gain box (the problem's bounds), `per_joint` and
+        the two sets' sizes, jitter and ranges. The same as ``env={"task_file": path}``.
 
     `evaluate(X)` takes (n, d) gains and returns (costs (n,), infos): per candidate the mean over
     its draws of every metric in AVERAGED_METRICS, plus `draw_costs` (K,), `cost`, `diverged` (any draw),
@@ -94,9 +100,14 @@ class TuningProblem(FunctionProblem):
 
     def __init__(self, env=ENV_ID, budget: int = 1000, seed: int = 0, batch_size: int | None = None,
                  scenario_set: str | None = "train", train_size: int | None = None,
-                 validation_size: int | None = None):
+                 validation_size: int | None = None, task_file=None):
         kwargs = {"id": env} if isinstance(env, str) else dict(env)
         self.env_id = kwargs.pop("id", ENV_ID)
+        if task_file is not None:
+            if kwargs.get("task_file") is not None:
+                raise ValueError("task_file: give it once, as TuningProblem's argument or as an env keyword")
+            kwargs["task_file"] = task_file
+        train_size, validation_size = _task_sizes(kwargs.get("task_file"), train_size, validation_size)
         if kwargs.get("mode", "tuning") != "tuning":
             raise ValueError("env: TuningProblem scores whole episodes; mode must be 'tuning'")
         for key in ("scenario_set", "set_size"):
@@ -204,6 +215,18 @@ class TuningProblem(FunctionProblem):
         for key, info in zip(point_keys(X), infos):
             self._env_infos[key] = info
         return costs.mean(axis=1)
+
+
+def _task_sizes(task_file, train_size, validation_size) -> tuple:
+    """(train_size, validation_size): the arguments, or else the task file's set sizes."""
+    if task_file is None:
+        return train_size, validation_size
+    try:
+        sets = load_task(task_file).sets
+    except ValueError as error:
+        raise ValueError(f"task_file: {error}") from None
+    return (sets["train"].size if train_size is None else train_size,
+            sets["validation"].size if validation_size is None else validation_size)
 
 
 def average_infos(episodes: list, draw_costs: np.ndarray) -> dict:

@@ -138,7 +138,7 @@ def test_the_schema_is_the_documented_table():
     sections = dict(re.findall(r"^### \[?([^\]\n]*)\]?\n(.*?)(?=^### |\Z)", doc, flags=re.M | re.S))
     for table, keys in SCHEMA.items():
         section = sections["top level" if not table else table.replace("train", "<set>").replace("validation", "<set>")]
-        documented = set(re.findall(r"^\| `([a-z_0-9]+)` \|", section, flags=re.M))
+        documented = set(re.findall(r"^\| `([A-Za-z_0-9]+)` \|", section, flags=re.M))
         assert documented == set(keys), (table, documented ^ set(keys))
 
 
@@ -255,3 +255,29 @@ def test_fj_train_trains_on_the_files_training_set(tmp_path):
     policy, _ = summary["evaluation"]
     assert policy["error"] is None and np.isfinite(policy["val_cost"])
     assert summary["env_kwargs"]["task_file"] == str(path)
+
+
+def test_a_urdf_arm_goes_through_the_file(tmp_path):
+    pytest.importorskip("yourdfpy")
+    from fj_gym.model import from_urdf
+    from fj_gym.presets import paper_arm
+
+    (tmp_path / "arms").mkdir()
+    urdf = tmp_path / "arms" / "paper.urdf"
+    paper_arm().to_urdf(urdf)
+    clearance = [0.1, 0.2, 0.3, 0.1, 0.2, 0.3]
+    path = _write(tmp_path, f'[arm]\nurdf = "arms/paper.urdf"\nstiffness = 2e4\n'
+                            f'[scenario]\nclearance_mm = {clearance}\npayload_kg = 1.5\nnominal_payload_kg = 0.5\n')
+    scenario = load_task(path).scenario
+    assert scenario.arm_source.urdf == str(urdf)
+    for built, expected in ((scenario.arm(), from_urdf(urdf, clearance_mm=clearance, payload_kg=1.5, stiffness=2e4)),
+                            (scenario.nominal_arm(), from_urdf(urdf, clearance_mm=0.0, payload_kg=0.5, stiffness=2e4))):
+        for field in dataclasses.fields(expected):
+            if field.name != "metadata":
+                assert np.array_equal(getattr(built, field.name), getattr(expected, field.name)), field.name
+    # every draw of a set carries the arm: its plant is the URDF's at the draw's clearances
+    from fj_gym.task.scenario_sets import scenario_set
+
+    draw = scenario_set(scenario, "train", 1)[0]
+    assert draw.arm_source == scenario.arm_source
+    assert np.allclose(draw.arm().clearance, draw.clearance_mm * 1e-3, rtol=0, atol=0)

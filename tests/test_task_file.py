@@ -128,8 +128,12 @@ def test_a_bad_file_is_one_line_naming_the_key(tmp_path, case):
 
 
 def test_a_missing_task_file_names_itself(tmp_path):
-    with pytest.raises(ValueError, match="task_file: no such file"):
+    with pytest.raises(ValueError, match="^no such task file: "):
         load_task(tmp_path / "absent.toml")
+    with pytest.raises(ValueError, match="^task_file: no such task file: "):
+        gym.make(fj_gym.ENV_ID, task_file=str(tmp_path / "absent.toml"))
+    with pytest.raises(ValueError, match="^task_file: expected the path of a task file, got int"):
+        gym.make(fj_gym.ENV_ID, task_file=5)
 
 
 def test_the_schema_is_the_documented_table():
@@ -224,7 +228,7 @@ def test_fj_bench_runs_the_file(tmp_path, monkeypatch, capsys):
     capsys.readouterr()
     assert cli.main(["run", "toy", "--task-file", str(tmp_path / "absent.toml"), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "--task-file: task_file: no such file" in err, err
+    assert len(err.splitlines()) == 1 and "--task-file: no such task file: " in err, err
 
 
 def test_fj_train_takes_the_file(tmp_path, capsys):

@@ -164,12 +164,12 @@ def load_task(path) -> Task:
     file reads it once.
     """
     if not isinstance(path, (str, os.PathLike)):
-        raise ValueError(f"task_file: expected a path, got {type(path).__name__}")
+        raise ValueError(f"expected the path of a task file, got {type(path).__name__}")
     resolved = Path(path).expanduser().resolve()
     try:
         stat = resolved.stat()
     except OSError:
-        raise ValueError(f"task_file: no such file: {path}") from None
+        raise ValueError(f"no such task file: {path}") from None
     key = (str(resolved), stat.st_mtime_ns, stat.st_size)
     task = _TASKS.get(key)
     if task is None:

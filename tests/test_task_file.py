@@ -285,3 +285,12 @@ def test_a_urdf_arm_goes_through_the_file(tmp_path):
     draw = scenario_set(scenario, "train", 1)[0]
     assert draw.arm_source == scenario.arm_source
     assert np.allclose(draw.arm().clearance, draw.clearance_mm * 1e-3, rtol=0, atol=0)
+
+
+def test_an_unsupported_urdf_is_one_line_led_by_the_urdf_key(tmp_path):
+    pytest.importorskip("yourdfpy")
+    (tmp_path / "one_link.urdf").write_text('<robot name="r"><link name="a"/></robot>\n')
+    path = _write(tmp_path, '[arm]\nurdf = "one_link.urdf"\n')
+    with pytest.raises(ValueError, match=r"^\S+task\.toml: \[arm\] urdf: found 0 moving revolute joints") as caught:
+        load_task(path)
+    assert "\n" not in str(caught.value)

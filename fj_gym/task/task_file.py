@@ -344,9 +344,10 @@ def _scenario(values: dict, source: ArmSource, name: str) -> Scenario:
         raise _led_by_key(error, "[scenario]") from None
 
 
-def _check_arms(scenario: Scenario, label: str = "[arm]") -> None:
+def _check_arms(scenario: Scenario) -> None:
     """Build the plant and the nominal model: a clearance the bearings cannot hold, an unsupported
-    URDF or a bad arm value fails here, led by its key."""
+    URDF or a bad arm value fails here, led by its key (an unsupported URDF by `[arm] urdf`)."""
+    label = "[arm] urdf" if scenario.arm_source.urdf is not None else "[arm] preset"
     for build in (scenario.arm, scenario.nominal_arm):
         try:
             build()

@@ -294,3 +294,34 @@ def test_an_unsupported_urdf_is_one_line_led_by_the_urdf_key(tmp_path):
     with pytest.raises(ValueError, match=r"^\S+task\.toml: \[arm\] urdf: found 0 moving revolute joints") as caught:
         load_task(path)
     assert "\n" not in str(caught.value)
+
+
+def test_a_waypoint_motion_rests_at_its_poses_and_is_smooth():
+    from fj_gym.task.scenario import desired_state
+
+    poses = [[0.5, -1.2, 0.2, -1.5, 0.6, 0.2], [0.3, -1.5, 0.0, -1.55, 0.5, 0.1]]
+    scenario = make_scenario("paper").replace(waypoint_times_s=[1.0, 2.5], waypoints_rad=poses)
+    x, v, a, jerk = desired_state(scenario, np.array([0.0, 1.0, 2.5, 4.0]))
+    assert np.array_equal(x, [scenario.q0, poses[0], poses[1], poses[1]])
+    assert not np.any(v) and not np.any(a) and not np.any(jerk)  # at rest at each waypoint and after the last
+    t = np.linspace(0.0, 3.0, 30001)
+    x, v, a, jerk = desired_state(scenario, t)
+    for signal, derivative in ((x, v), (v, a), (a, jerk)):
+        scale = np.abs(derivative).max()
+        assert scale > 0 and np.abs(np.gradient(signal, t, axis=0) - derivative).max() < 1e-3 * scale
+
+
+def test_a_task_file_takes_waypoints(tmp_path):
+    from fj_gym.task.episode import evaluate
+
+    motion = ("waypoint_times_s = [0.15, 0.3]\n"
+              "waypoints_rad = [[0.35, -1.45, 0.05, -1.5, 0.55, 0.15], [0.3, -1.5, 0.0, -1.55, 0.5, 0.1]]\n")
+    text = re.sub(r"^amplitudes_rad = .*\n^periods_s = .*\n^phases_rad = .*\n", motion, _tiny_text(), count=1,
+                  flags=re.M)
+    scenario = load_task(_write(tmp_path, text)).scenario
+    assert np.array_equal(scenario.waypoint_times_s, [0.15, 0.3]) and scenario.waypoints_rad.shape == (2, 6)
+    metrics, traj = evaluate(scenario, PAPER_GAINS)
+    assert np.isfinite(metrics.cost) and not metrics.diverged
+    assert np.allclose(traj.x_d[150], scenario.waypoints_rad[0], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match=r"\[motion\] waypoints_rad, amplitudes_rad: a motion is the sinusoids"):
+        load_task(_write(tmp_path, text.replace("[motion]", "[motion]\namplitudes_rad = 0.1"), "both.toml"))

@@ -23,6 +23,9 @@ and x_d is C⁴ (analytic off t = 0 and t = T_r). The jerk is returned too, for
 controllers that differentiate ẍ_d analytically. The motion continues,
 unchanged, through the impact to the end of the episode.
 
+A scenario may follow joint waypoints instead (`waypoint_times_s`, `waypoints_rad`): rest to
+rest from q0 through each pose on a smootherstep segment, C³ as well (`waypoint_state`).
+
 The default (`paper`) motion sweeps the arm about q0 = (0.3, −1.5, 0, −1.55,
 0.5, 0.1) rad, near the UR "upright" home pose (0, −π/2, 0, −π/2, 0, 0):
 amplitudes (0.35, 0.28, 0.22, 0.17, 0.11, 0.07) rad, periods (2.5, 2.0, 1.6,
@@ -70,6 +73,35 @@ DEFAULT_PHASES = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 # unloads the wrist bearings, so the impact also lifts journals 4 and 6 off
 # their seats; the gravity-loaded shoulder and elbow journals stay seated.
 DEFAULT_IMPACT_DIRECTION = (0.6, 0.0, 0.8)
+
+
+def _waypoint_times(value) -> np.ndarray:
+    """Waypoint times (m,) [s], read-only: finite, > 0 and increasing; ValueError naming waypoint_times_s."""
+    try:
+        times = np.array(value, dtype=float).reshape(-1) if np.ndim(value) <= 1 else None
+    except (TypeError, ValueError):
+        times = None
+    if times is None:
+        raise ValueError(f"waypoint_times_s: expected a list of times [s], got {value!r}")
+    if not (np.all(np.isfinite(times)) and np.all(times > 0) and np.all(np.diff(times) > 0)):
+        raise ValueError(f"waypoint_times_s: times must be finite, > 0 and increasing (got {times.tolist()})")
+    times.flags.writeable = False
+    return times
+
+
+def _waypoint_poses(value, count: int) -> np.ndarray:
+    """Waypoint poses (count, 6) [rad], read-only; ValueError naming waypoints_rad."""
+    try:
+        poses = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"waypoints_rad: expected {count} poses of {N_JOINTS} angles [rad], got {value!r}") from None
+    if poses.size == 0 and count == 0:
+        poses = np.zeros((0, N_JOINTS))
+    if poses.shape != (count, N_JOINTS) or not np.all(np.isfinite(poses)):
+        raise ValueError(f"waypoints_rad: expected {count} finite poses of {N_JOINTS} angles [rad] (one per "
+                         f"waypoint time), got shape {poses.shape}")
+    poses.flags.writeable = False
+    return poses
 
 
 def _array(value, name: str, length: int, *, scalar_ok: bool = True) -> np.ndarray:
@@ -125,6 +157,10 @@ class Scenario:
         periods_s: sinusoid periods P_j (6,) [s].
         phases_rad: sinusoid phases φ_j (6,) [rad].
         ramp_s: ramp-in window T_r [s], 0 < T_r ≤ impact_time_s.
+        waypoint_times_s, waypoints_rad: a waypoint motion instead of the sinusoids, (m,) times
+            [s], increasing and > 0, and (m, 6) poses [rad]: x_d goes from q0 at t = 0 to each
+            pose in turn, resting at each (see `waypoint_state`), and holds the last. Empty (the
+            default): the sinusoid motion above.
         friction_scale: multiplies the plant's journal friction coefficients μ_s, μ_d [-]
             (1 = the model defaults, 0 = frictionless contact); the nominal model has no friction.
         seed: seed for the episode's random draws (sensor noise, ...).
@@ -150,6 +186,8 @@ class Scenario:
     friction_scale: float = 1.0
     seed: int = 0
     arm_source: ArmSource = PAPER_ARM
+    waypoint_times_s: np.ndarray = ()
+    waypoints_rad: np.ndarray = ()
 
     def __post_init__(self):
         def put(name, value):
@@ -165,6 +203,8 @@ class Scenario:
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ValueError(f"seed: expected a nonnegative integer, got {self.seed!r}")
         put("seed", int(self.seed))
+        put("waypoint_times_s", _waypoint_times(self.waypoint_times_s))
+        put("waypoints_rad", _waypoint_poses(self.waypoints_rad, self.waypoint_times_s.shape[0]))
         if not isinstance(self.arm_source, ArmSource):
             raise ValueError(f"arm_source: expected an ArmSource, got {type(self.arm_source).__name__}")
 
@@ -309,8 +349,11 @@ def desired_state(scenario: Scenario, t):
     """x_d and its first three derivatives at times t [s] (any shape): four arrays (…, 6).
 
     x_d,j = q0_j + A_j [sin(ω_j S(t) + φ_j) − sin φ_j], ω_j = 2π/P_j; see the module docstring.
+    A scenario with waypoints follows them instead (`waypoint_state`).
     """
     t = np.asarray(t, dtype=float)
+    if scenario.waypoint_times_s.size:
+        return waypoint_state(scenario, t)
     big_s, s, s1, s2 = (v[..., None] for v in _ramp(t, scenario.ramp_s))
     amp = scenario.amplitudes_rad
     omega = 2.0 * np.pi / scenario.periods_s
@@ -322,6 +365,31 @@ def desired_state(scenario: Scenario, t):
     a = amp * (cos * rate1 - sin * rate ** 2)
     j = amp * (cos * (rate2 - rate ** 3) - 3.0 * sin * rate * rate1)
     return x, v, a, j
+
+
+def waypoint_state(scenario: Scenario, t):
+    """x_d and its first three derivatives along the scenario's waypoints at times t [s]: four arrays (…, 6).
+
+    From q0 at t = 0 to pose w_k at t_k, one segment at a time: on [t_{k-1}, t_k] (Δ = t_k − t_{k−1}),
+    x_d = w_{k−1} + (w_k − w_{k−1}) s(τ), τ = (t − t_{k−1})/Δ, with the smootherstep
+    s = 35τ⁴ − 84τ⁵ + 70τ⁶ − 20τ⁷, whose first three derivatives vanish at both ends: the arm
+    rests at each waypoint and x_d is C³ (the start is seated, as with the sinusoids). After the
+    last time it holds the last pose.
+    """
+    times = np.concatenate([[0.0], scenario.waypoint_times_s])
+    poses = np.vstack([scenario.q0, scenario.waypoints_rad])
+    t = np.asarray(t, dtype=float)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, times.size - 2)
+    span = times[k + 1] - times[k]
+    tau = np.clip((t - times[k]) / span, 0.0, 1.0)
+    inside = ((t > times[k]) & (t < times[k + 1]))[..., None]
+    s = tau ** 4 * (35.0 - 84.0 * tau + 70.0 * tau ** 2 - 20.0 * tau ** 3)
+    s1 = 140.0 * tau ** 3 * (1.0 - tau) ** 3 / span
+    s2 = 420.0 * tau ** 2 * (1.0 - tau) ** 2 * (1.0 - 2.0 * tau) / span ** 2
+    s3 = 840.0 * tau * (1.0 - tau) * (1.0 - 5.0 * tau + 5.0 * tau ** 2) / span ** 3
+    step = poses[k + 1] - poses[k]
+    x = poses[k] + step * s[..., None]
+    return (x, *(np.where(inside, step * d[..., None], 0.0) for d in (s1, s2, s3)))
 
 
 @dataclass(frozen=True)
@@ -366,7 +434,7 @@ def inverse_dynamics(arm, q, qd, qdd) -> np.ndarray:
 #: The Scenario fields the reference depends on (scenario draws that differ only in the
 #: impact, clearances or friction share one cached reference).
 _REFERENCE_FIELDS = ("duration_s", "control_period_s", "q0", "amplitudes_rad", "periods_s", "phases_rad",
-                     "ramp_s", "nominal_payload_kg", "arm_source")
+                     "ramp_s", "nominal_payload_kg", "arm_source", "waypoint_times_s", "waypoints_rad")
 
 
 REFERENCE_CACHE_SIZE = 32

@@ -38,7 +38,7 @@ class Key:
     """One key of a task-file table: its kind (how it is checked), unit and meaning, and the field
     it sets (`target`: a Scenario, ArmModel, CostWeights or ScenarioDistribution field)."""
 
-    kind: str  # number, int, bool, string, path, vector6, vector3, gains, positions, range
+    kind: str  # number, int, bool, string, path, vector6, vector3, gains, positions, range, times, poses
     unit: str
     meaning: str
     target: str | None = None
@@ -85,6 +85,8 @@ SCHEMA = {
         "periods_s": Key("vector6", "s", "sinusoid periods P_j", "periods_s"),
         "phases_rad": Key("vector6", "rad", "sinusoid phases φ_j", "phases_rad"),
         "ramp_s": Key("number", "s", "ramp-in window T_r, at most the impact time", "ramp_s"),
+        "waypoint_times_s": Key("times", "s", "times of the waypoints, increasing, > 0", "waypoint_times_s"),
+        "waypoints_rad": Key("poses", "rad", "one pose of 6 angles per waypoint time", "waypoints_rad"),
     },
     "impact": {
         "time_s": Key("number", "s", "start of the half-sine tool force pulse", "impact_time_s"),
@@ -284,6 +286,12 @@ def _checked_value(key: Key, value, label: str, folder: Path):
         lengths = {"vector6": (1, N_JOINTS), "vector3": (3,), "gains": (3, 3 * N_JOINTS)}[key.kind]
         array = _numbers(value, label, key.unit, lengths)
         return float(array[0]) if array.size == 1 else array
+    if key.kind in ("times", "poses"):
+        if not isinstance(value, list) or not value:
+            raise ValueError(f"{label}: expected a nonempty list, got {value!r}")
+        if key.kind == "times":
+            return np.array([_number(v, label, key.unit) for v in value])
+        return np.array([_numbers(v, label, key.unit, (N_JOINTS,)) for v in value])
     if key.kind == "positions":
         if not isinstance(value, dict):
             raise ValueError(f"{label}: expected a table {{joint name = position}}, got {value!r}")
@@ -334,6 +342,9 @@ def _scenario(values: dict, source: ArmSource, name: str) -> Scenario:
             target = SCHEMA[table][key].target
             if target is not None:
                 changes[target] = value
+    sinusoid = [key for key in ("amplitudes_rad", "periods_s", "phases_rad") if key in values["motion"]]
+    if sinusoid and "waypoints_rad" in values["motion"]:
+        raise ValueError(f"[motion] waypoints_rad, {sinusoid[0]}: a motion is the sinusoids or waypoints, not both")
     link = values["impact"].get("link", "tool")
     if link != "tool":
         raise ValueError(f"[impact] link: only 'tool' (the tool point) is supported, got {link!r}; to strike "

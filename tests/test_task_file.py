@@ -325,3 +325,20 @@ def test_a_task_file_takes_waypoints(tmp_path):
     assert np.allclose(traj.x_d[150], scenario.waypoints_rad[0], rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match=r"\[motion\] waypoints_rad, amplitudes_rad: a motion is the sinusoids"):
         load_task(_write(tmp_path, text.replace("[motion]", "[motion]\namplitudes_rad = 0.1"), "both.toml"))
+
+
+def test_a_urdf_task_scores_like_arm_episode_on_the_same_arms(tmp_path):
+    pytest.importorskip("yourdfpy")
+    from fj_gym.model import from_urdf
+    from fj_gym.presets import paper_arm
+    from fj_gym.task.arm_episode import evaluate_arm
+    from fj_gym.task.episode import evaluate
+
+    paper_arm().to_urdf(tmp_path / "paper.urdf")
+    text = _tiny_text().replace('preset = "paper"', 'urdf = "paper.urdf"')
+    scenario = load_task(_write(tmp_path, text)).scenario
+    ours, _ = evaluate(scenario, PAPER_GAINS)
+    plant = from_urdf(tmp_path / "paper.urdf", clearance_mm=0.25)
+    nominal = from_urdf(tmp_path / "paper.urdf", clearance_mm=0.0)
+    theirs, _ = evaluate_arm(scenario, plant, nominal, PAPER_GAINS)
+    assert ours.cost == theirs.cost and np.isfinite(ours.cost)

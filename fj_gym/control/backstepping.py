@@ -81,6 +81,10 @@ from ..dynamics.chain import mass_matrix_into, rnea_into
 N_CENTRES_PER_AXIS = 5
 N_CENTRES = N_CENTRES_PER_AXIS ** 2
 N_BASIS = N_CENTRES + 1   # the Gaussian grid and a constant (bias) unit
+# Rows of controller_step's per-tick scratch array (one per-joint vector each).
+(ROW_Z1, ROW_Z2, ROW_A1_DOT, ROW_INNER, ROW_BIAS, ROW_ZEROS, ROW_A2, ROW_Z3, ROW_U_PID, ROW_D_HAT, ROW_P_HAT,
+ ROW_A2_DOT) = range(12)
+N_SCRATCH_ROWS = 12
 PID_FORMS = ("raw", "scaled")          # index = the value the compiled step reads
 PID_REFERENCES = ("pre", "demand")
 
@@ -284,12 +288,21 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
     tau_f, kappa, u_max, adapt = gains[GAIN_FILTER_TAU], gains[GAIN_PID_SCALE], gains[GAIN_PID_LIMIT], gains[GAIN_ADAPT]
     scaled_form, reference_demand = gains[GAIN_PID_FORM] > 0.5, gains[GAIN_PID_REFERENCE] > 0.5
     kappa_p, kappa_i, kappa_d = gains[GAIN_KAPPA_P], gains[GAIN_KAPPA_I], gains[GAIN_KAPPA_D]
-    z1 = q - xd
-    a1 = -c1 * z1 + xd_dot
-    z2 = qd - a1
-    a1_dot = -c1 * (qd - xd_dot) + xd_ddot
-    n1 = np.sum(z1 * z1)
-    n2 = np.sum(z2 * z2)
+    # Per-joint vectors live in the rows of one scratch array: a tick allocates four arrays, not
+    # about thirty temporaries (each array expression made one), with the same arithmetic.
+    rows = np.empty((N_SCRATCH_ROWS, 6))
+    z1, z2, a1_dot, inner = rows[ROW_Z1], rows[ROW_Z2], rows[ROW_A1_DOT], rows[ROW_INNER]
+    bias, zeros, a2, z3, u_pid = rows[ROW_BIAS], rows[ROW_ZEROS], rows[ROW_A2], rows[ROW_Z3], rows[ROW_U_PID]
+    d_hat, p_hat, a2_dot = rows[ROW_D_HAT], rows[ROW_P_HAT], rows[ROW_A2_DOT]
+    n1 = 0.0
+    n2 = 0.0
+    for j in range(6):
+        z1[j] = q[j] - xd[j]
+        z2[j] = qd[j] - (-c1 * z1[j] + xd_dot[j])
+        a1_dot[j] = -c1 * (qd[j] - xd_dot[j]) + xd_ddot[j]
+        n1 += z1[j] * z1[j]
+        n2 += z2[j] * z2[j]
+        zeros[j] = 0.0
     barrier = 0.0
     d1 = b1 * b1 - n1
     d2 = b2 * b2 - n2
@@ -302,27 +315,29 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
     # Nominal drive-side model at the measured state.
     mass = np.zeros((6, 6))
     mass_matrix_into(nominal.chain, nominal.workspace, q, mass)
-    bias = np.empty(6)
-    zero3 = np.zeros(3)
-    rnea_into(nominal.chain, nominal.workspace, q, qd, np.zeros(6), nominal.gravity, -1, zero3, zero3, bias)
+    zero3 = zeros[:3]
+    rnea_into(nominal.chain, nominal.workspace, q, qd, zeros, nominal.gravity, -1, zero3, zero3, bias)
     for j in range(6):
         mass[j, j] += nominal.motor_inertia[j]
         bias[j] += nominal.motor_viscous[j] * qd[j]
-    s2 = spd_solve(mass, z2) / d2
-    phi = np.empty(N_BASIS)
-    d_hat = np.zeros(6)   # acceleration-level estimate of M_n⁻¹D [rad/s²]
-    p_hat = np.zeros(6)
+    s2 = spd_solve(mass, z2)
     features = np.empty((6, N_BASIS))
+    ratio = d2 / d1
     for j in range(6):
+        s2[j] = s2[j] / d2
+        phi = features[j]
         rbf_features(xd_ddot[j] / a_ref, qd[j] / v_ref, width, phi)
-        features[j] = phi
+        d_hat[j] = 0.0  # acceleration-level estimate of M_n⁻¹D [rad/s²]
+        p_hat[j] = 0.0
         for k in range(N_BASIS):
             d_hat[j] += state[W1_AT + j * N_BASIS + k] * phi[k]
             p_hat[j] += state[W2_AT + j * N_BASIS + k] * phi[k]
-    inner = a1_dot - c2 * z2 - (d2 / d1) * z1 + d_hat
-    torque_demand = bias + mass @ inner
+        inner[j] = a1_dot[j] - c2 * z2[j] - ratio * z1[j] + d_hat[j]
+    torque_demand = mass @ inner
     # PID torque loop, conditional integration (anti-windup).
-    u_pid = np.zeros(6)
+    for j in range(6):
+        torque_demand[j] = bias[j] + torque_demand[j]
+        u_pid[j] = 0.0
     if pid_on:
         for j in range(6):
             if reference_demand:
@@ -337,14 +352,16 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
                 scaled_form, kappa, kappa_p, kappa_i, kappa_d, u_max, dt, pid_gains[j, 0], pid_gains[j, 1],
                 pid_gains[j, 2], error, state[SUM_AT + j], state[PREV_AT + j])
             state[PREV_AT + j] = error
-    torque_demand += u_pid
-    a2 = torque_demand / nominal.torque_constant
+    for j in range(6):
+        a2[j] = (torque_demand[j] + u_pid[j]) / nominal.torque_constant[j]
     if state[FLAGS_AT] == 0.0:
         state[FILTER_AT:FILTER_AT + 6] = a2
         state[FLAGS_AT] = 1.0
-    a2_dot = (a2 - state[FILTER_AT:FILTER_AT + 6]) / tau_f
-    z3 = current - a2
+    n3 = 0.0
     for j in range(6):
+        a2_dot[j] = (a2[j] - state[FILTER_AT + j]) / tau_f
+        z3[j] = current[j] - a2[j]
+        n3 += z3[j] * z3[j]
         u = (nominal.resistance[j] * current[j] + nominal.back_emf[j] * qd[j] + nominal.inductance[j] * a2_dot[j]
              - nominal.torque_constant[j] * s2[j] - c3 * z3[j] + p_hat[j])
         limit = nominal.voltage_limit[j]
@@ -373,7 +390,7 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
         w2 += state[W2_AT + k] ** 2
     diagnostics[DIAG_Z1] = np.sqrt(n1)
     diagnostics[DIAG_Z2] = np.sqrt(n2)
-    diagnostics[DIAG_Z3] = np.sqrt(np.sum(z3 * z3))
+    diagnostics[DIAG_Z3] = np.sqrt(n3)
     diagnostics[DIAG_LYAPUNOV] = lyapunov
     diagnostics[DIAG_W1] = np.sqrt(w1)
     diagnostics[DIAG_W2] = np.sqrt(w2)

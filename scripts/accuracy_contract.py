@@ -12,7 +12,17 @@ keeps the contract when, for every vector, its mean J is within 1% of the refere
 within 2 combined SE, whichever is larger), when the per-draw J over all (vector, draw) pairs
 correlates with the reference's at r >= 0.95, and when it ranks the five vectors by mean J as
 the reference does (a pair the reference does not resolve beyond 2 combined SE is a tie there,
-so either order matches it). The per-pair costs are kept beside `--out`
+so either order matches it).
+
+That contract cannot be met by any step control coarser than about 2e-5 s, the pre-issue default
+(1e-4 s) included: per-draw J is chaotic at the level of a few per cent, so r >= 0.95 fails at
+every practical step, and the pre-issue default misses the mean of the derivative edge
+(results/accuracy_contract.md). So the script also gives the revised contract that a default
+change is held to, "no less accurate than before": PRE_ISSUE (the default before issue 27) is
+always scored, and a candidate holds the revised contract when every vector's mean J is within
+the tolerance above or no farther from the reference than PRE_ISSUE's, when its per-draw r is
+at least PRE_ISSUE's less R_SLACK, and when its ranking matches the reference's as above. The
+per-pair costs are kept beside `--out`
 (`accuracy_contract.jsonl`, each row with its commit), and a rerun on the same commit resumes
 from them (the reference takes most of the time).
 """
@@ -47,6 +57,10 @@ REFERENCE = StepControl(base_step=1e-5, max_level=6, atol_eccentricity=1e-10, at
 MEAN_TOLERANCE = 0.01
 SE_MULTIPLE = 2.0
 MIN_CORRELATION = 0.95
+# The default before issue 27 changed it, and how much lower a candidate's per-draw r may be.
+PRE_ISSUE = StepControl(base_step=1e-4, max_level=6, atol_eccentricity=1e-8, atol_angle=1e-6, newton_tol=1e-8,
+                        max_newton=20)
+R_SLACK = 0.02
 
 
 def costs_of(step: StepControl, draws: tuple, rows_path: Path, commit: str) -> tuple[dict, float]:
@@ -105,6 +119,14 @@ def verdict(candidate: dict, reference: dict) -> dict:
             "ranking": ranking, "holds": means_ok and correlation >= MIN_CORRELATION and not swaps}
 
 
+def revised_verdict(check: dict, pre_issue: dict) -> bool:
+    """The revised contract: no vector's mean farther from the reference than the tolerance or
+    than PRE_ISSUE's, r no lower than PRE_ISSUE's less R_SLACK, and the same ranking."""
+    means_ok = all(v["ok"] or abs(v["gap"]) <= abs(pre_issue["per_vector"][name]["gap"])
+                   for name, v in check["per_vector"].items())
+    return means_ok and check["r"] >= pre_issue["r"] - R_SLACK and check["same_ranking"]
+
+
 def ranking_swaps(candidate: dict, reference: dict) -> list[tuple[str, str]]:
     """Pairs of vectors the candidate orders the other way round from the reference, where the
     reference resolves the order: their reference means differ by more than SE_MULTIPLE combined
@@ -133,6 +155,8 @@ def main(argv=None) -> int:
     period = make_scenario("paper").control_period_s
     try:
         candidates = [("default", StepControl())] + [named_step_control(text, period) for text in args.candidate]
+        if StepControl() != PRE_ISSUE:
+            candidates.insert(1, ("pre-issue default", PRE_ISSUE))
     except (ValueError, TypeError) as error:
         parser.error(f"--candidate {error}")
     out = Path(args.out)
@@ -146,9 +170,13 @@ def main(argv=None) -> int:
     for name, step in candidates:
         costs, cpu = costs_of(step, draws, rows_path, commit)
         results.append((name, step, cpu, verdict(costs, reference)))
+    pre_issue = next(check for _, step, _, check in results if step == PRE_ISSUE)
+    for _, _, _, check in results:
+        check["revised"] = revised_verdict(check, pre_issue)
     write_report(out, args, results, reference, reference_cpu, source)
     for name, _, _, check in results:
-        print(f"{name}: contract {'holds' if check['holds'] else 'fails'} (r = {check['r']:.3f})")
+        print(f"{name}: contract {'holds' if check['holds'] else 'fails'}, revised contract "
+              f"{'holds' if check['revised'] else 'fails'} (r = {check['r']:.3f})")
     return 0
 
 
@@ -166,10 +194,16 @@ def write_report(out: Path, args, results: list, reference: dict, reference_cpu:
              f"vectors (a pair whose reference means are within {SE_MULTIPLE:g} combined SE is a tie, which either "
              "order matches). CPU seconds are process CPU time of the scoring on this machine (a rough cost figure; "
              "the speed figures are `fj-perf`'s).", "",
-             "| step control | CPU s | contract | r (all pairs) | same ranking |", "|---|---|---|---|---|"]
+             f"The revised contract (\"no less accurate than before\"): every vector's mean J within that tolerance "
+             f"or no farther from the reference than the pre-issue default's ({PRE_ISSUE}), per-draw r at least the "
+             f"pre-issue default's less {R_SLACK:g}, and the same ranking. The contract as issue 27 states it fails "
+             "for every step control coarser than about 2e-5 s, the pre-issue default included (see the module "
+             "docstring).", "",
+             "| step control | CPU s | contract | revised contract | r (all pairs) | same ranking |",
+             "|---|---|---|---|---|---|"]
     for name, step, cpu, check in results:
         lines.append(f"| {name}: {step} | {cpu:.0f} | **{'holds' if check['holds'] else 'fails'}** | "
-                     f"{check['r']:.3f} | {check['same_ranking']} |")
+                     f"**{'holds' if check['revised'] else 'fails'}** | {check['r']:.3f} | {check['same_ranking']} |")
     for name, _, _, check in results:
         lines += ["", f"## {name}", "", "| gain vector | mean J | reference | gap | allowed | within | r per draw |",
                   "|---|---|---|---|---|---|---|"]

@@ -17,6 +17,8 @@ pso            3000    1e-8       2.0
 random         3000    0.5        9.0         the floor
 tpe            300     5e-2       12.0        small budget: optuna TPE is slow per trial
 ppo-tuner      300     1.5        12.0        PPO on a one-state bandit (baselines.rl.tuner); slow per batch
+bo-gp          20      0.3        30.0        BoTorch GP; a model fit per point, so a tiny budget
+ngopt          300     1e-15      7.5         NGOpt picks a CMA-ES with a meta-model at this budget
 =============  ======  =========  ==========  ============================================
 """
 
@@ -45,11 +47,19 @@ QUALITY = {  # name: (budget, sphere threshold, rastrigin threshold)
     "random": (3000, 0.5, 9.0),
     "tpe": (300, 5e-2, 12.0),
     "ppo-tuner": (300, 1.5, 12.0),
+    "bo-gp": (20, 0.3, 30.0),
+    "ngopt": (300, 1e-15, 7.5),
 }
 
 
 def small_budget(name, budget=300):
     # TPE and the RL tuner are slow per batch; a sixth of the budget still spans several batches.
+    # bo-gp fits a GP per point (a few tenths of a second): 12-25 points, a Sobol design and a model.
+    # ngopt: NGOpt's meta-model (its pick from budget 200 in 3-D) is slow per ask; a third keeps Cobyla.
+    if name == "bo-gp":
+        return max(12, budget // 20)
+    if name == "ngopt":
+        return budget // 3
     return max(40, budget // 6) if name in ("tpe", "ppo-tuner") else budget
 
 

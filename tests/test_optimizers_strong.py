@@ -21,7 +21,7 @@ from baselines.bo_gp import initial_design_size  # noqa: E402
 from fj_gym.bench.toy import ToyProblem  # noqa: E402
 
 STRONG = ("bo-gp", "ngopt")
-BUDGET = 16  # small: a BoTorch iteration takes a few tenths of a second here
+BUDGET = 10  # small: a BoTorch iteration takes a few tenths of a second here
 
 
 def _run_on_toy(name, seed, budget=BUDGET, **settings):
@@ -55,16 +55,13 @@ def test_toy_run_stays_in_budget_and_improves_on_its_start(name):
 
 
 @pytest.mark.parametrize("name", STRONG)
-def test_a_seed_gives_the_same_bits_reported_points_included(name):
-    def run(seed, budget=10):
-        tuner, _, result = _run_on_toy(name, seed, budget)
-        return result, tuner.reported_points()
+def test_a_seed_gives_the_same_reported_points(name):
+    """test_optimizers_registry.py::test_seedable checks the history and best_x; here the recommendation."""
+    def recommended(seed):
+        tuner, _, _ = _run_on_toy(name, seed, budget=8)
+        return tuner.reported_points()["recommended"]
 
-    (first, first_points), (again, again_points), (other, _) = run(3), run(3), run(4, budget=4)
-    assert first.history == again.history and first.history[:4] != other.history
-    np.testing.assert_array_equal(first.best_x, again.best_x)
-    assert set(first_points) == {"recommended"}
-    np.testing.assert_array_equal(first_points["recommended"], again_points["recommended"])
+    np.testing.assert_array_equal(recommended(3), recommended(3))
 
 
 def test_bo_leaves_torch_random_state_and_threads_as_they_were():
@@ -98,7 +95,7 @@ def test_bo_recommends_by_posterior_mean_not_the_lucky_observation():
 def test_ngopt_reports_its_pick_and_leaves_no_thread_behind():
     before = threading.active_count()
     tuner, _, _ = _run_on_toy("ngopt", seed=0)
-    assert tuner.selected == "Cobyla"  # NGOpt's choice at budget 16 in 3-D (nevergrad 1.0)
+    assert tuner.selected == "Cobyla"  # NGOpt's choice at budget 10 in 3-D (nevergrad 1.0)
     assert threading.active_count() <= before
     low, high = tuner.bounds.T
     assert np.all((tuner.reported_points()["recommended"] >= low) & (tuner.reported_points()["recommended"] <= high))

@@ -33,7 +33,8 @@ Settings and why
   qLogNoisyExpectedImprovement (baseline: every evaluated point, pruned),
   with ``mc_samples`` quasi-Monte-Carlo samples, by ``optimize_acqf`` with
   ``num_restarts`` L-BFGS-B starts picked from ``raw_samples`` random ones:
-  small numbers, so an iteration takes about a second in 3-D and 18-D.
+  small numbers, so an iteration takes about a second or less in 3-D and a
+  few seconds at most in 18-D (docs/tuners.md gives the measurements).
   The last batch is cut to what the budget has left.
 * A proposal that repeats an evaluated point (or another in its batch) is
   replaced by the next Sobol point: a caching problem would answer it from

@@ -103,6 +103,8 @@ class GaussianProcessBO(AskTellTuner):
         How a cost enters the GP (see the module docstring).
     """
 
+    requires = ("botorch",)  # the `strong` extra; plans of "every tuner" skip it without
+
     def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, n_initial: int | None = None,
                  num_restarts: int = 4, raw_samples: int = 128, mc_samples: int = 128,
                  cost_transform: str = "bilog"):

@@ -73,6 +73,8 @@ class NGOpt(AskTellTuner):
         Declare the cost noisy to NGOpt (False; see the module docstring).
     """
 
+    requires = ("nevergrad",)  # the `strong` extra; plans of "every tuner" skip it without
+
     def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, noisy: bool = False):
         super().__init__(bounds, seed, budget)
         self.batch_size = positive_int("batch_size", batch_size)

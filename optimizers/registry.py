@@ -14,6 +14,7 @@ modules of the same kind, imported by ``load_modules``.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 from importlib import metadata
 from pathlib import Path
 from typing import Callable
@@ -55,6 +56,14 @@ def make(name: str, bounds, seed: int, budget: int | None = None, **settings):
     except KeyError:
         raise ValueError(f"unknown tuner {name!r}; available: {available()}") from None
     return factory(bounds=bounds, seed=seed, budget=budget, **settings)
+
+
+def missing_packages(name: str) -> tuple[str, ...]:
+    """The modules tuner ``name`` declares in its ``requires`` attribute that are not installed
+    (its optional extra, e.g. ``fj-gym[strong]``); () when it needs nothing beyond the core."""
+    load_builtins()
+    required = getattr(_TUNERS[name], "requires", ())
+    return tuple(module for module in required if importlib.util.find_spec(module) is None)
 
 
 def available() -> list[str]:

@@ -152,3 +152,24 @@ def test_fj_bench_cell_validates_the_recommendation_beside_the_incumbent(name):
     validation = problem.validate(np.array([row["recommended_gains"]]))
     assert row["recommended_val_cost"] == float(validation.mean[0])
     assert row["recommended_val_se"] == float(validation.se[0])
+
+
+def test_a_plan_of_every_tuner_skips_a_tuner_whose_extra_is_missing(monkeypatch, capsys, tmp_path):
+    """Without its declared package a tuner is left out of "every tuner", named by `fj-bench list`,
+    and asking for it by name is one line and exit 2 (the README's plain install runs `quick`)."""
+    from fj_gym.bench import cli, plans
+    from optimizers import registry
+
+    class NeedsMissing(registry._TUNERS["random"]):
+        requires = ("fj_gym_no_such_package",)
+
+    registry.available()  # the built-ins first, so that the patch below is not overwritten
+    monkeypatch.setitem(registry._TUNERS, "needs-missing", NeedsMissing)
+    assert registry.missing_packages("needs-missing") == ("fj_gym_no_such_package",)
+    assert registry.missing_packages("random") == ()
+    assert "needs-missing" not in plans.available_tuners()
+    assert plans.skipped_tuners() == {"needs-missing": ("fj_gym_no_such_package",)}
+    assert cli.main(["list"]) == 0
+    assert "not installed: needs-missing needs fj_gym_no_such_package" in capsys.readouterr().out
+    assert cli.main(["run", "quick", "--tuners", "needs-missing", "--out", str(tmp_path / "out")]) == 2
+    assert "--tuners: needs-missing needs fj_gym_no_such_package" in capsys.readouterr().err

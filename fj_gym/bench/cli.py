@@ -21,6 +21,9 @@ from pathlib import Path
 
 from . import plans
 
+# What a plan of "every tuner" says about the tuners this install lacks.
+STRONG_HINT = "pip install 'fj-gym[strong]'"
+
 EXIT_USAGE = 2
 
 
@@ -124,6 +127,8 @@ def _dask_client(args):
 def command_list() -> int:
     tuners = plans.available_tuners()
     print("tuners:    " + ", ".join(tuners))
+    for name, modules in plans.skipped_tuners().items():
+        print(f"  (not installed: {name} needs {', '.join(modules)}; {STRONG_HINT})")
     print("references: " + ", ".join(f"{r.name} ({r.description})" for r in plans.REFERENCES.values()))
     print("scenarios:")
     for factory in plans.PROBLEM_FACTORIES.values():
@@ -158,7 +163,13 @@ def command_run(args) -> int:
             raise UsageError(f"--task-file: {error}") from None
     out = _writable_folder(Path(args.out) if args.out else Path("fj-bench-results") / plan.name)
     known_tuners = plans.available_tuners()  # imports every tuner library: after the cheap checks
+    skipped = plans.skipped_tuners()
+    for name in (args.tuners or "").split(","):
+        if name.strip() in skipped:
+            raise UsageError(f"--tuners: {name.strip()} needs {', '.join(skipped[name.strip()])}; {STRONG_HINT}")
     tuners = _names(args.tuners, known_tuners, "tuners") if args.tuners else None
+    if tuners is None and plan.tuners is None and skipped:
+        print(f"fj-bench: not running {', '.join(skipped)} (not installed; {STRONG_HINT})", file=sys.stderr)
     if tuners is None:
         missing = [n for n in plan.tuner_names() if n not in known_tuners]
         if missing:

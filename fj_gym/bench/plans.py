@@ -250,11 +250,21 @@ def plugin_modules() -> tuple:
 
 
 def available_tuners() -> list:
-    """Registered tuner names, plugins included."""
+    """Registered tuner names, plugins included, less those whose optional packages are missing
+    (`skipped_tuners`): a plan of "every tuner" runs what this install can run."""
     import optimizers
 
     load_plugins()
-    return optimizers.available()
+    return [name for name in optimizers.available() if not optimizers.registry.missing_packages(name)]
+
+
+def skipped_tuners() -> dict:
+    """Registered tuners a plan of "every tuner" leaves out here → the modules they miss."""
+    import optimizers
+
+    load_plugins()
+    missing = {name: optimizers.registry.missing_packages(name) for name in optimizers.available()}
+    return {name: modules for name, modules in missing.items() if modules}
 
 
 def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:

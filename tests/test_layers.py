@@ -12,7 +12,7 @@ reason; the one upward load, the `optimizers.tuners` entry points that
 `optimizers.registry` imports, is the plugin registration itself (the tuners
 sit above the registry they register in) and is checked on its own. scripts/
 is the top layer: a script may import any package, nothing imports a script.
-The layer order is LAYERS, written here once; the README's layout section
+The layer order is LAYERS, written here once; docs/layout.md
 describes the same order. The import graph has no cycle.
 
 At run time any fj_gym submodule also runs fj_gym/__init__.py, which registers

@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 import fj_gym
 from fj_gym.constants import PID_HIGH as HIGH, PID_LOW as LOW
+from fj_gym.task.metrics import COST_CAP
 
 
 def actions(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -59,7 +60,7 @@ def main(argv=None) -> None:
              f"`python scripts/random_actions.py --count {args.count} --batch {args.batch} "
              f"--scenario {args.scenario} --seed {args.seed}`: {wall:.0f} s wall through the vector env "
              f"({args.count / wall:.2f} evaluations/s).", "",
-             "| actions | n | clipped | finite reward | finite obs | diverged (reward −1000) "
+             f"| actions | n | clipped | finite reward | finite obs | diverged (reward < −{COST_CAP:g}) "
              "| reward min | median | max |", "|---|---|---|---|---|---|---|---|---|"]
     for name in ("in box", "box ×3", "all"):
         mask = np.ones(args.count, dtype=bool) if name == "all" else group == name
@@ -67,9 +68,9 @@ def main(argv=None) -> None:
         lines.append(f"| {name} | {mask.sum()} | {clipped[mask].sum()} | {np.isfinite(r).sum()} "
                      f"| {obs_finite[mask].sum()} | {diverged[mask].sum()} | {r.min():.2f} | {np.median(r):.3f} "
                      f"| {r.max():.3f} |")
-    flagged_ok = bool(np.all(rewards[diverged] == -1000.0) and np.all(rewards[~diverged] > -1000.0))
+    flagged_ok = bool(np.all(rewards[diverged] < -COST_CAP) and np.all(rewards[~diverged] >= -COST_CAP))
     lines += ["", f"Every reward finite: {bool(np.all(np.isfinite(rewards)))}. Diverged runs are exactly the "
-              f"ones with reward −1000: {flagged_ok}. Clipped exactly when outside the box: "
+              f"ones with reward below −{COST_CAP:g}: {flagged_ok}. Clipped exactly when outside the box: "
               f"{bool(np.array_equal(clipped, np.any((gains < LOW) | (gains > HIGH), axis=1)))}.", ""]
     text = "\n".join(lines)
     print(text)

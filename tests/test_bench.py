@@ -226,17 +226,17 @@ def test_report_tolerates_a_diverged_median_run(pool_runs, tmp_path):
     """A tuner whose incumbent diverges on validation has null per-joint figures (the rows of a real
     plan: JSON has no NaN); the report shows them as '-' instead of failing."""
     from fj_gym.bench.report import build_report
-    from fj_gym.task.metrics import DIVERGED_COST
+    from fj_gym.task.metrics import diverged_cost
 
     rows = read_runs(pool_runs[1] / RUNS_FILE)
     for row in rows:
         if row["tuner"] == "cmaes":
-            row.update(val_cost=DIVERGED_COST, val_se=0.0, diverged_fraction=1.0,
+            row.update(val_cost=diverged_cost(), val_se=0.0, diverged_fraction=1.0,
                        ripple_Nm=[None] * len(row["ripple_Nm"]), settling_s=[None] * len(row["settling_s"]))
     (tmp_path / RUNS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
     summaries = build_report(tmp_path)
     cmaes = next(s for s in summaries if s.tuner == "cmaes")
-    assert cmaes.median == DIVERGED_COST and cmaes.errors == 0
+    assert cmaes.median == diverged_cost() and cmaes.errors == 0
     assert all(v != v for v in cmaes.ripple_Nmm + cmaes.settling_s)  # NaN
     assert "| cmaes | - / " in (tmp_path / "summary.md").read_text()
 

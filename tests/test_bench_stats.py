@@ -12,7 +12,7 @@ from scipy import stats as scipy_stats
 from fj_gym.bench import plans, stats
 from fj_gym.bench.report import build_report, group_rows, markdown, provenance_warnings
 from fj_gym.bench.storage import RUNS_FILE
-from fj_gym.task.metrics import DIVERGED_COST
+from fj_gym.task.metrics import COST_CAP, diverged_cost
 
 DRAWS = 8
 COMMIT = "a" * 40
@@ -133,13 +133,29 @@ def test_bootstrap_cis_are_deterministic_and_hold_the_median():
 
 def test_diverged_draws_and_the_median_over_draws():
     diverged = row("cmaes", 0, 1.0)
-    diverged["val_costs"][:3] = [DIVERGED_COST] * 3
+    diverged["val_costs"][:3] = [diverged_cost(s) for s in (0.0, 0.5, 1.0)]
     diverged["val_cost"] = float(np.mean(diverged["val_costs"]))
     assert stats.diverged_draws(diverged) == 3 and stats.diverged_draws(row("cmaes", 1, 1.0)) == 0
     assert stats.diverged_draws({"val_cost": 1.0}) is None  # a row without per-draw costs
     summary = by_name(table([diverged, row("cmaes", 1, 1.0)])[0])["cmaes"]
     assert summary.diverged_draws == 3 and summary.draws == 2 * DRAWS
     assert stats.draw_median(diverged) < 2.0 < diverged["val_cost"]
+
+
+def test_one_diverged_draw_of_128_moves_a_mean_by_at_most_the_bounded_penalty():
+    rng = np.random.default_rng(29)
+    bound = (COST_CAP + 1.0 - 1.0) / 128  # against the same draw at the untuned J = 1
+    for _ in range(20):
+        costs = list(rng.uniform(0.8, COST_CAP, 128))  # finished draws, any of them up to the cap
+        at_untuned = costs[:-1] + [1.0]
+        one_diverged = costs[:-1] + [diverged_cost(rng.uniform(0.0, 1.0))]
+        shift = np.mean(one_diverged) - np.mean(at_untuned)
+        assert 0.0 < shift <= bound + 1e-12
+        assert stats.diverged_draws({"val_costs": one_diverged}) == 1
+        assert stats.diverged_draws({"val_costs": costs}) == 0  # a finished draw at the cap is not diverged
+        # whichever finished draw it replaces: at most (J_CAP + 1 - the lowest finished J) / 128
+        low = min(costs[:-1])
+        assert stats.largest_single_draw_shift(one_diverged) <= (COST_CAP + 1.0 - low) / 127 + 1e-12
 
 
 def test_one_draw_moving_a_mean_beyond_the_seed_iqr_is_found():

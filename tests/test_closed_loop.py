@@ -9,7 +9,7 @@ from fj_gym.control.backstepping import DIAG_LYAPUNOV, DIAG_W1, DIAG_W2, DIAG_Z1
 from fj_gym.sim.closed_loop import BARRIER_BREACH, DIVERGENCE_CAUSES, pid_gain_matrix
 from fj_gym.sim.stepping import StepControl
 from fj_gym.task.episode import evaluate, run_scenario, torque_error
-from fj_gym.task.metrics import DIVERGED_COST, torque_ripple
+from fj_gym.task.metrics import COST_CAP, diverged_cost, torque_ripple
 from fj_gym.task.scenario import make_scenario
 from fj_gym.task.scenario_sets import scenario_set
 
@@ -73,7 +73,7 @@ def test_same_inputs_same_bits():
 def test_exploding_adaptation_is_a_flagged_finite_penalty():
     metrics, traj = evaluate(SHORT, None, gains=ControllerGains(gamma1=6e4))
     assert traj.diverged and metrics.diverged
-    assert metrics.cost == DIVERGED_COST and np.isfinite(metrics.cost)
+    assert COST_CAP < metrics.cost < COST_CAP + 1.0 and np.isfinite(metrics.cost)
     assert traj.diverged_cause in DIVERGENCE_CAUSES[1:] and f"({traj.diverged_cause})" in metrics.diverged_reason
 
 
@@ -90,7 +90,8 @@ def test_a_failing_finest_step_is_rescued_and_a_genuine_blow_up_still_diverges_w
     # Kd = −30 destabilises the loop: it diverges with every step control, and says why.
     for step in (StepControl(), StepControl(base_step=1e-5, max_level=8, max_newton=60)):
         blown, traj = evaluate(SHORT, (0.0, 0.0, -30.0), step=step)
-        assert blown.diverged and blown.cost == DIVERGED_COST and traj.diverged_at_s < 0.3
+        assert blown.diverged and blown.cost == diverged_cost(traj.diverged_at_s / SHORT.duration_s) \
+            and traj.diverged_at_s < 0.3
         assert traj.diverged_cause == DIVERGENCE_CAUSES[BARRIER_BREACH]
         assert blown.diverged_reason.endswith(f"({DIVERGENCE_CAUSES[BARRIER_BREACH]})")
     finished, traj = evaluate(SHORT, (2.0, 1.0, 2.0))

@@ -10,6 +10,7 @@ import pytest
 
 import fj_gym
 from fj_gym.task.scenario import make_scenario
+from fj_gym.task.metrics import COST_CAP
 
 # A 0.3 s task (impact at 0.2 s) keeps checker and PPO runs cheap; the physics is the full model.
 TINY = make_scenario("short").replace(name="tiny", duration_s=0.3, impact_time_s=0.2, ramp_s=0.1)
@@ -203,7 +204,7 @@ def test_fifty_random_actions_in_and_beyond_the_box_stay_finite():
         outside = np.any((actions < low) | (actions > high), axis=1)
         assert np.array_equal(infos["action_clipped"], outside)
         flagged = infos["diverged"]
-        assert np.all(rewards[flagged] == -1000.0) and np.all(rewards[~flagged] > -1000.0)
+        assert np.all(rewards[flagged] < -COST_CAP) and np.all(rewards[~flagged] >= -COST_CAP)
         diverged += int(flagged.sum())
     assert 0 <= diverged < 50
 
@@ -329,7 +330,8 @@ def test_a_scheduling_episode_returns_minus_its_cost_finished_or_diverged():
     assert sum(finished_rewards) == pytest.approx(-finished["episode_metrics"]["cost"], rel=1e-12)
     assert 1.0 < finished["episode_metrics"]["cost"] < 100.0
     assert diverged["diverged"] and len(diverged_rewards) < 15
-    assert sum(diverged_rewards) == pytest.approx(-1000.0, rel=1e-12)
+    assert sum(diverged_rewards) == pytest.approx(-diverged["episode_metrics"]["cost"], rel=1e-12)
+    assert COST_CAP < diverged["episode_metrics"]["cost"] < COST_CAP + 1.0
     # every segment but the last pays a share of the ripple term only: small while the arm is calm
     assert all(-0.1 < r < 0.0 for r in finished_rewards[:-1])
     assert all(r < 0.0 for r in diverged_rewards)

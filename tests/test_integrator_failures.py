@@ -5,6 +5,7 @@ import json
 
 import pytest
 from conftest import load_script
+from fj_gym.task.metrics import diverged_cost
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +29,7 @@ def test_bad_arguments_exit_2_naming_them(script, tmp_path, capsys):
 def test_a_penalised_draw_is_rerun_and_counted(script, tmp_path):
     # Row 0 says its draw 1 cost the penalty; no PID finishes there, so the rerun does not reproduce it.
     costs = [1.0] * 128
-    costs[1] = 1000.0
+    costs[1] = diverged_cost(0.5)
     rows = [{"kind": "tuner", "tuner": "t", "seed": 0, "budget": 1, "scenario": "short", "error": None,
              "best_gains": [0.0, 0.0, 0.0], "val_costs": costs},
             {"kind": "tuner", "tuner": "t", "seed": 1, "budget": 1, "scenario": "short", "error": None,
@@ -41,4 +42,4 @@ def test_a_penalised_draw_is_rerun_and_counted(script, tmp_path):
     assert ("reproduces the penalty on 0 (the loop names 0 of them an integrator failure; its failure path "
             "finished 0 of them); **1 of 1 finish**") in text
     assert "Draws involved (index: count): 1: 1." in text
-    assert "| t | 0 | 1 | 8.805 |" in text  # the bench mean (127 + 1000) / 128
+    assert f"| t | 0 | 1 | {(127 + diverged_cost(0.5)) / 128:.3f} |" in text  # the bench mean

@@ -10,14 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fj_gym.task.metrics import (
-    DIVERGED_COST,
-    NON_DIVERGED_CAP_FRACTION,
+    COST_CAP,
+    DIVERGED_SURVIVAL_CREDIT,
     SETTLING_ABSOLUTE_FLOOR_NM,
     CostWeights,
     EpisodeMetrics,
     electrical_energy,
     cost_terms,
     envelope_settling_time,
+    diverged_cost,
     episode_cost,
     settling_time,
     vibration_envelope,
@@ -343,7 +344,7 @@ def test_zero_baseline_gives_finite_cost():
     j_same = _cost(a0, t0, q0, a0, t0, q0)
     assert math.isfinite(j_same) and j_same == pytest.approx((4 / 6) / 3)
     j = _cost(a0 + 0.1, t0 + 0.5, q0 + 1e-4, a0, t0, q0)
-    assert math.isfinite(j) and j <= NON_DIVERGED_CAP_FRACTION * DIVERGED_COST
+    assert math.isfinite(j) and j <= COST_CAP
     # The settling baseline is floored at 5% of the window: 0.5 s over a 0.15 s floor.
     assert cost_terms(a0, t0 + 0.5, q0, a0, t0, q0, WINDOW).settling == pytest.approx(0.5 / (0.05 * WINDOW))
     assert _cost(np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)) == 0.0
@@ -351,8 +352,23 @@ def test_zero_baseline_gives_finite_cost():
 
 def test_diverged_gives_penalty():
     a0, t0, q0 = _baselines()
-    assert _cost(a0, t0, q0, a0, t0, q0, diverged=True) == DIVERGED_COST
-    assert _cost(a0, t0, q0, a0, t0, q0, CostWeights(divergence_penalty=50.0), diverged=True) == 50.0
+    assert _cost(a0, t0, q0, a0, t0, q0, diverged=True) == COST_CAP + 1.0  # survival unknown: the full penalty
+    assert _cost(a0, t0, q0, a0, t0, q0, CostWeights(cost_cap=50.0), diverged=True) == 51.0
+    assert _cost(a0, t0, q0, a0, t0, q0, diverged=True, survived_fraction=0.5) == \
+        COST_CAP + 1.0 - 0.5 * DIVERGED_SURVIVAL_CREDIT
+    with pytest.raises(ValueError, match="survived_fraction"):
+        diverged_cost(float("nan"))
+
+
+def test_a_diverged_draw_costs_more_than_any_finished_one_graded_by_survival():
+    a0, t0, q0 = _baselines()
+    finished = [_cost(scale * a0, scale * t0, scale * q0, a0, t0, q0, barrier_violations=violations)
+                for scale in (0.0, 0.5, 1.0, 3.0, 1e6) for violations in (0, 2, 10 ** 6)]
+    survived = np.linspace(1e-3, 1.2, 50)  # a divergence at the last tick lands a tick past T
+    diverged = [_cost(a0, t0, q0, a0, t0, q0, diverged=True, survived_fraction=s) for s in survived]
+    assert max(finished) == COST_CAP and min(diverged) > max(finished)
+    assert max(diverged) < COST_CAP + 1.0
+    assert np.all(np.diff(diverged) <= 0) and diverged[0] > diverged[-1]  # longer survival, lower cost
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -361,18 +377,19 @@ def test_nonfinite_input_is_diverged(bad, which):
     a0, t0, q0 = _baselines()
     values = [a0.copy(), t0.copy(), q0.copy()]
     values[which][3] = bad
-    assert _cost(*values, a0, t0, q0) == DIVERGED_COST
+    assert _cost(*values, a0, t0, q0) == COST_CAP + 1.0
 
 
 def test_non_diverged_cost_is_clipped_below_penalty():
     a0, t0, q0 = _baselines()
-    assert _cost(np.full(N, 1e250), t0, q0, a0, t0, q0) == NON_DIVERGED_CAP_FRACTION * DIVERGED_COST
-    assert _cost(a0, t0, q0, a0, t0, q0, barrier_violations=10 ** 6) < DIVERGED_COST
+    assert _cost(np.full(N, 1e250), t0, q0, a0, t0, q0) == COST_CAP
+    assert _cost(a0, t0, q0, a0, t0, q0, barrier_violations=10 ** 6) == COST_CAP
+    assert _cost(2.0 * a0, t0, q0, a0, t0, q0) == pytest.approx(4.0 / 3.0)  # below the cap J is unchanged
 
 
 def test_barrier_and_never_settled_penalties():
     a0, t0, q0 = _baselines()
-    w = CostWeights(barrier_penalty=2.0, never_settled_penalty=0.5)
+    w = CostWeights(barrier_penalty=2.0, never_settled_penalty=0.5, cost_cap=100.0)
     flags = np.array([True, False, True, False, False, False])
     assert _cost(a0, t0, q0, a0, t0, q0, w, barrier_violations=3, never_settled=flags) == pytest.approx(1 + 6 + 1)
     # Default: one violation is worse than being untuned.
@@ -397,7 +414,7 @@ def test_bad_baseline_raises():
         episode_cost(a0, t0, q0, a0, t0, q0, 0.0)
 
 
-@pytest.mark.parametrize("name", ["w_ripple", "w_settling", "w_tracking", "divergence_penalty",
+@pytest.mark.parametrize("name", ["w_ripple", "w_settling", "w_tracking", "cost_cap",
                                   "barrier_penalty", "never_settled_penalty"])
 @pytest.mark.parametrize("value", [-1.0, float("nan"), float("inf"), "1"])
 def test_weights_validation_names_field(name, value):
@@ -405,9 +422,9 @@ def test_weights_validation_names_field(name, value):
         CostWeights(**{name: value})
 
 
-def test_divergence_penalty_must_be_positive_and_some_weight_nonzero():
-    with pytest.raises(ValueError, match="divergence_penalty"):
-        CostWeights(divergence_penalty=0.0)
+def test_cost_cap_must_be_positive_and_some_weight_nonzero():
+    with pytest.raises(ValueError, match="cost_cap"):
+        CostWeights(cost_cap=0.0)
     with pytest.raises(ValueError, match="at least one"):
         CostWeights(w_ripple=0, w_settling=0, w_tracking=0)
     assert CostWeights(w_ripple=0, w_settling=0).w_ripple == 0.0
@@ -429,7 +446,7 @@ def test_cost_finite_bounded_and_monotone(a0, t0, q0, a, ts, q, j, bump, violati
     a0, t0, q0, a, ts, q = map(np.array, (a0, t0, q0, a, ts, q))
     cost = _cost(a, ts, q, a0, t0, q0, barrier_violations=violations)
     assert math.isfinite(cost)
-    assert 0.0 <= cost <= NON_DIVERGED_CAP_FRACTION * DIVERGED_COST < DIVERGED_COST
+    assert 0.0 <= cost <= COST_CAP < diverged_cost(1.0)
     for values in ((a, ts, q), ):
         for k in range(3):
             worse = [v.copy() for v in values]
@@ -519,12 +536,12 @@ def test_episode_metrics_diverged_run_is_json_safe():
     a0, t0, q0 = np.ones(N), np.ones(N), np.ones(N)
     t = _time(0.5)  # the run blew up before the impact at 1 s
     m = EpisodeMetrics.from_signals(np.zeros((t.size, N)), t, T_IMP, a0, t0, q0)
-    assert m.diverged and m.cost == DIVERGED_COST and m.diverged_reason
+    assert m.diverged and m.cost == COST_CAP + 1.0 and m.diverged_reason
     t = _time()
     e = np.zeros((t.size, N))
     e[-1, 0] = np.nan
     m = EpisodeMetrics.from_signals(e, t, T_IMP, a0, t0, q0)
-    assert m.diverged and m.cost == DIVERGED_COST
+    assert m.diverged and m.cost == COST_CAP + 1.0
     d = m.to_dict()
     assert _is_plain(d)
     json.dumps(d, allow_nan=False)

@@ -3,7 +3,7 @@
 The tuner sees what every other tuner sees: a box and the cost of each point it proposes. So
 the RL problem is a bandit with one constant observation: an SB3 agent whose action (in
 [−1, 1]^d, mapped affinely onto the box) is the gain vector and whose reward is −cost (floored at
-`reward_floor`, so that a diverged run, J = 1000, does not set the scale of every update).
+`reward_floor`; J itself is bounded, a finished run at J_CAP = 3 and a diverged one at most 4).
 
 How ask/tell drives SB3: `model.learn` runs in a helper thread on `BanditVecEnv`, a VecEnv
 whose `step_wait` hands the agent's batch of `n_envs` actions to `ask()` and waits for

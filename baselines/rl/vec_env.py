@@ -98,9 +98,9 @@ class RewardFloor(VecEnvWrapper):
     """Floor each episode's return at `floor` (default −10): a step's reward is at least
     `floor` minus the return its episode has had so far.
 
-    A diverged run scores J = 1000 (return −1000) while every other run lies within a few units
-    of J = 1 (untuned); one such outlier would set the scale of every advantage and value target
-    of a batch. The floor keeps divergence the worst outcome by far (10 × untuned) and the
+    A diverged run costs at most J_CAP + 1 (4, `fj_gym.task.metrics.diverged_cost`; it cost 1000
+    when this wrapper was written, an outlier that set the scale of every advantage and value
+    target of a batch). The floor keeps divergence the worst outcome by far (10 × untuned) and the
     ranking of everything else. In tuning mode (one step per episode) it clips the reward. In
     scheduling mode (the return is −J, paid over the segments) a floor on each step instead
     would make diverging early cheaper than finishing a costly episode, and the policy would
@@ -130,11 +130,9 @@ class RewardFloor(VecEnvWrapper):
 class LogCostReward(VecEnvWrapper):
     """Tuning mode: reward −log J instead of −J (J clamped at `min_cost` from below).
 
-    Random gains a policy explores with land mostly in J ~ 10-30 with some diverged (J = 1000)
-    (results/random_schedules.md, one draw per episode); a floor of −10 on −J would give all of
-    them the same reward and the policy no gradient. The log is monotone, so the best gains are
-    the same, and bounded: a diverged run gets −log 1000 ≈ −6.9, J = 1 (untuned) 0, better gains
-    a positive reward. In rl-zoo3 YAML: `vec_env_wrapper: [baselines.rl.vec_env.LogCostReward]`.
+    The log is monotone, so the best gains are the same, and bounded: a diverged run gets at
+    least −log(J_CAP + 1) = −log 4 ≈ −1.4 (`fj_gym.task.metrics.diverged_cost`), J = 1 (untuned)
+    0, better gains a positive reward. In rl-zoo3 YAML: `vec_env_wrapper: [baselines.rl.vec_env.LogCostReward]`.
     """
 
     def __init__(self, venv, min_cost: float = 1e-3):

@@ -28,7 +28,7 @@ import numpy as np
 from ..constants import PID_HIGH
 from ..control.backstepping import ControllerGains
 from ..task.episode import evaluate_many
-from ..task.metrics import DIVERGED_COST
+from ..task.metrics import COST_CAP
 from ..task.scenario import Scenario, make_scenario
 
 TERMS = ("P", "I", "D")
@@ -60,7 +60,7 @@ class PidScales:
 
 
 def _unstable(metrics, blowup: float) -> bool:
-    return bool(metrics.diverged or metrics.cost >= DIVERGED_COST or not metrics.cost_ripple < blowup)
+    return bool(metrics.diverged or metrics.cost > COST_CAP or not metrics.cost_ripple < blowup)
 
 
 def _run(scenario, gains, points, blowup):

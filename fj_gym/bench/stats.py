@@ -28,9 +28,9 @@ Definitions (also printed in summary.md)
 * **Smallest attainable p**: two-sided exact signed-rank over n nonzero differences
   2^(1-n); rank-sum of n1 against n2, 2 / C(n1+n2, n1). Times the size of its Holm
   family, it says whether a table's seeds can reach significance at all.
-* **Diverged draw**: a held-out draw whose cost is above the finished-run cap
-  NON_DIVERGED_CAP_FRACTION * DIVERGED_COST (fj_gym.task.metrics), i.e. the divergence
-  penalty.
+* **Diverged draw**: a held-out draw whose cost is above the finished-run cap J_CAP =
+  COST_CAP (fj_gym.task.metrics): every finished run costs at most J_CAP, every diverged one
+  J_CAP + 1 − ½ (t_diverged / T) > J_CAP.
 * **Single-draw shift**: max_i |mean of the draws without draw i - mean of all draws|
   = max_i |x_i - mean| / (n - 1), the most one draw moves a row's validated mean;
   compared with the seed-to-seed IQR of the row's tuner and budget.
@@ -56,7 +56,7 @@ from itertools import combinations
 import numpy as np
 from scipy import stats as scipy_stats
 
-from ..task.metrics import DIVERGED_COST, NON_DIVERGED_CAP_FRACTION
+from ..task.metrics import COST_CAP
 
 TARGET_FRACTION = 0.02
 ECDF_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5)
@@ -66,8 +66,6 @@ ALPHA = 0.05
 CONFIDENCE = 0.95
 BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_SEED = 20_060_101  # any fixed seed: only the determinism of the CIs matters
-#: Cost above which a draw is a diverged one: every finished run is clipped to at most this.
-DIVERGED_ABOVE = NON_DIVERGED_CAP_FRACTION * DIVERGED_COST
 
 
 def target_cost(best: float, fraction: float = TARGET_FRACTION) -> float:
@@ -202,12 +200,12 @@ def bootstrap_median_difference_ci(first, second) -> tuple:
 
 # ------------------------------------------------------------ per-draw figures
 def diverged_draws(row: dict):
-    """How many held-out draws of ``row`` cost the divergence penalty (above ``DIVERGED_ABOVE``); None
+    """How many held-out draws of ``row`` cost the divergence penalty (above ``COST_CAP``); None
     when the row keeps no per-draw costs."""
     costs = row.get("val_costs")
     if costs is None:
         return None
-    return int(sum(c is not None and c > DIVERGED_ABOVE for c in costs))
+    return int(sum(c is not None and c > COST_CAP for c in costs))
 
 
 def draw_median(row: dict) -> float:

@@ -94,12 +94,17 @@ class FlexJointClearanceEnv(gym.Env):
     * tuning: `reward = −J`, the cost of SPEC §4:
       J = (w_A·ripple + w_T·settling + w_Q·tracking)/W + penalties, each term
       normalised by the same scenario without PID (J = 1 is untuned). A
-      diverged run gets −1000 (finite) and `info["diverged"] = True`.
+      finished run's J is capped at J_CAP = `weights.cost_cap` (3: three times
+      worse than untuned); a diverged run costs J_CAP + 1 − ½ (t_diverged / T),
+      in [J_CAP + ½, J_CAP + 1] (`fj_gym.task.metrics.diverged_cost`: behind
+      every finished run, less the longer it survived), with
+      `info["diverged"] = True` and `info["diverged_reason"]` naming the cause
+      (an integrator failure as such, not as the controller's).
     * scheduling: `reward = −c_k`, c_k = (w_A/W)(T_seg/T) mean_j RMS_k(e_τ,j)/RMS⁰_j,
       the ripple term of J spread over the segments (W = w_A + w_T + w_Q), and
       the last step (the scenario's end or a divergence) pays the rest of J:
-      an episode's return is −J, with −1000 for a diverged one, as in tuning
-      mode. The final step's `info["episode_metrics"]` holds the whole
+      an episode's return is −J, with J in [J_CAP + ½, J_CAP + 1] for a
+      diverged one, as in tuning mode. The final step's `info["episode_metrics"]` holds the whole
       episode's metrics and J (not `info["episode"]`, which Gymnasium's and
       SB3's episode statistics own).
 

@@ -154,8 +154,10 @@ def baseline(scenario: Scenario, gains: ControllerGains = DEFAULT_CONTROLLER_GAI
 def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baseline | None,
           weights: CostWeights | None = None) -> EpisodeMetrics:
     """Metrics and cost J of a finished (or diverged) run. Never raises for a diverging run: it gets
-    the finite penalty and diverged=True."""
+    the finite penalty graded by the time it survived (`metrics.diverged_cost`) and diverged=True,
+    its `diverged_reason` naming the cause (an integrator failure as such)."""
     reason = f"diverged at t = {traj.diverged_at_s:.3f} s ({traj.diverged_cause})" if traj.diverged else ""
+    survived = traj.diverged_at_s / scenario.duration_s if traj.diverged else 0.0
     if normalisation is None:
         # No finite J without a baseline: the row is kept, scored as diverged.
         ripple0, settling0, tracking0, tool_reference = np.ones(N_JOINTS), np.ones(N_JOINTS), np.ones(N_JOINTS), traj.tool_position
@@ -169,7 +171,7 @@ def score(scenario: Scenario, traj: ClosedLoopTrajectory, normalisation: Baselin
         t_quiet=scenario.ramp_s, q=traj.q, x_d=traj.x_d, tool=traj.tool_position[:k], tool_reference=tool_reference[:k],
         barrier_violations=traj.barrier_violations, peak_contact_force_N=traj.peak_contact_force,
         contact_events=traj.contact_events, energy_J=electrical_energy(traj.voltage, traj.current, traj.t),
-        diverged=bool(reason), diverged_reason=reason,
+        diverged=bool(reason), diverged_reason=reason, survived_fraction=survived,
         extra={"wall_s": traj.wall_s, "steps": traj.steps, "max_z1_rad": float(traj.diagnostics[:, DIAG_Z1].max()),
                "max_z2_rad_s": float(traj.diagnostics[:, DIAG_Z2].max())})
 

@@ -75,11 +75,21 @@ Guards, all documented constants:
 * ``mean_j T⁰_s,j`` is floored at :data:`SETTLING_BASELINE_FLOOR_FRACTION` of
   the post-impact window (5%), so an untuned run that settles at once does not
   turn a few milliseconds into a huge ratio.
-* A diverged run (``diverged=True``, or any NaN/inf in the ripple, settling or
-  tracking of the run) costs exactly ``weights.divergence_penalty`` (default
-  :data:`DIVERGED_COST` = 1e3). Every other cost is clipped to at most
-  ``NON_DIVERGED_CAP_FRACTION · divergence_penalty`` (900 by default), so a
-  diverged run is always strictly worse than any run that finished.
+* Bounded cost (:data:`COST_CAP` = J_CAP = 3, the ``cost_cap`` weight). A run that finished
+  costs at most J_CAP: "three times worse than untuned" is already a run no tuner keeps,
+  and the cap bounds what one held-out draw can do to a mean of K draws (at most
+  (J_CAP + 1 − J_other)/K; 3/128 ≈ 0.023 against a draw at the untuned J = 1, below the
+  seed-to-seed spread of a tuner's median, about 0.17 on the paper plan), while the cost stays
+  graded where tuners are compared (the paper plan's validated incumbents lie around 0.8 to
+  1.5); beyond three times untuned a run is a failure whatever its exact J.
+* A diverged run (``diverged=True``, or any NaN/inf in the ripple, settling or tracking of
+  the run) costs :func:`diverged_cost`: ``J_CAP + 1 − DIVERGED_SURVIVAL_CREDIT · s`` with
+  ``s = clip(t_diverged / T, 0, 1)`` the fraction of the episode it survived (0 when the
+  time is unknown), so it lies in ``[J_CAP + ½, J_CAP + 1]``: strictly behind every run
+  that finished (the ½ keeps a run that diverged at the last tick behind one at the cap),
+  graded by the time survived (a later divergence costs less), and bounded. Why a run
+  diverged stays in ``diverged_reason`` (an integrator failure is named as such, never as
+  the controller's divergence).
 """
 from __future__ import annotations
 
@@ -95,8 +105,9 @@ __all__ = [
     "SETTLING_RELATIVE_BAND",
     "SETTLING_ABSOLUTE_FLOOR_NM",
     "SETTLING_HOLD_S",
-    "DIVERGED_COST",
-    "NON_DIVERGED_CAP_FRACTION",
+    "COST_CAP",
+    "DIVERGED_SURVIVAL_CREDIT",
+    "diverged_cost",
     "RIPPLE_BASELINE_REL_FLOOR",
     "RIPPLE_BASELINE_ABS_FLOOR_NM",
     "SETTLING_BASELINE_FLOOR_S",
@@ -124,10 +135,10 @@ SETTLING_RELATIVE_BAND = 0.05
 SETTLING_ABSOLUTE_FLOOR_NM = 1e-3
 #: Shortest final in-band run that counts as settled [s] (50 control ticks of 1 ms).
 SETTLING_HOLD_S = 0.05
-#: Cost of a diverged or infeasible run (NaN, exploding state, unrecoverable barrier violation).
-DIVERGED_COST = 1e3
-#: A run that finished costs at most this fraction of ``divergence_penalty``.
-NON_DIVERGED_CAP_FRACTION = 0.9
+#: J_CAP, the largest cost of a run that finished [-]: three times worse than untuned (see Cost).
+COST_CAP = 3.0
+#: A diverged run costs J_CAP + 1 − this × the fraction of the episode it survived [-].
+DIVERGED_SURVIVAL_CREDIT = 0.5
 #: Relative floor of a per-joint baseline ripple A⁰_j, times max_j A⁰_j.
 RIPPLE_BASELINE_REL_FLOOR = 1e-6
 #: Absolute floor of a per-joint baseline ripple A⁰_j [N·m].
@@ -427,9 +438,9 @@ class CostWeights:
         w_q, weight of mean_j Q_j/Q⁰_j, the post-impact tracking RMS ratio (default 1).
         The three weights are normalised by their sum, so J = 1 is untuned whatever they are;
         at least one must be > 0.
-    divergence_penalty : float
-        Cost of a diverged run, > 0 (default :data:`DIVERGED_COST` = 1e3).
-        Finished runs are clipped to ``NON_DIVERGED_CAP_FRACTION`` of it.
+    cost_cap : float
+        J_CAP, the largest cost of a finished run, > 0 (default :data:`COST_CAP` = 3); a
+        diverged run costs :func:`diverged_cost` of it, in [J_CAP + ½, J_CAP + 1].
     barrier_penalty : float
         Added per recoverable barrier violation (default 1, so that any run
         with a violation scores worse than the untuned J = 1).
@@ -441,7 +452,7 @@ class CostWeights:
     w_ripple: float = 1.0
     w_settling: float = 1.0
     w_tracking: float = 1.0
-    divergence_penalty: float = DIVERGED_COST
+    cost_cap: float = COST_CAP
     barrier_penalty: float = 1.0
     never_settled_penalty: float = 0.0
 
@@ -454,20 +465,30 @@ class CostWeights:
             if not math.isfinite(value) or value < 0:
                 raise ValueError(f"CostWeights.{f.name} must be finite and >= 0, got {value}")
             object.__setattr__(self, f.name, value)
-        if self.divergence_penalty <= 0:
-            raise ValueError("CostWeights.divergence_penalty must be > 0, got "
-                             f"{self.divergence_penalty}")
+        if self.cost_cap <= 0:
+            raise ValueError(f"CostWeights.cost_cap must be > 0, got {self.cost_cap}")
         if self.w_ripple + self.w_settling + self.w_tracking <= 0:
             raise ValueError("CostWeights: at least one of w_ripple, w_settling, w_tracking must be > 0")
 
     @property
     def cap(self) -> float:
-        """Largest cost a run that did not diverge can get."""
-        return NON_DIVERGED_CAP_FRACTION * self.divergence_penalty
+        """Largest cost a run that did not diverge can get (J_CAP)."""
+        return self.cost_cap
 
     def untuned_cost(self) -> float:
         """J of the no-PID run scored against itself (no penalties): 1 by construction."""
         return UNTUNED_COST_DEFAULT
+
+
+def diverged_cost(survived_fraction: float = 0.0, cap: float = COST_CAP) -> float:
+    """Cost of a diverged run: ``cap + 1 − DIVERGED_SURVIVAL_CREDIT · s`` [-].
+
+    survived_fraction: s = t_diverged / T, the part of the episode run before it diverged
+    (clipped to [0, 1]; 0, the full penalty, when unknown); cap: J_CAP of the weights. The
+    result lies in [cap + ½, cap + 1], above every finished run (≤ cap).
+    """
+    s = finite_number(survived_fraction, "survived_fraction")
+    return float(cap + 1.0 - DIVERGED_SURVIVAL_CREDIT * min(max(s, 0.0), 1.0))
 
 
 @dataclass(frozen=True)
@@ -531,7 +552,7 @@ def cost_terms(ripple, settling, tracking, ripple_baseline, settling_baseline, t
 
 def episode_cost(ripple, settling, tracking, ripple_baseline, settling_baseline, tracking_baseline,
                  window_s: float, weights: CostWeights | None = None, diverged: bool = False,
-                 barrier_violations: int = 0, never_settled=None) -> float:
+                 barrier_violations: int = 0, never_settled=None, survived_fraction: float = 0.0) -> float:
     """Scalar cost J of one episode; always a finite float.
 
     Parameters
@@ -551,11 +572,14 @@ def episode_cost(ripple, settling, tracking, ripple_baseline, settling_baseline,
         Number of recoverable barrier violations (≥ 0).
     never_settled : (n,) bool array, optional
         Settling flags, for ``never_settled_penalty``.
+    survived_fraction : float
+        Of a diverged run: t_diverged / T, which grades its penalty (0 = the full penalty).
 
     Returns
     -------
     float
-        ``weights.divergence_penalty`` for a diverged run, else J clipped to ``weights.cap``.
+        ``diverged_cost(survived_fraction, weights.cap)`` for a diverged run, else J clipped to
+        ``weights.cap``.
     """
     weights = CostWeights() if weights is None else weights
     if not isinstance(weights, CostWeights):
@@ -566,7 +590,7 @@ def episode_cost(ripple, settling, tracking, ripple_baseline, settling_baseline,
     values = (np.atleast_1d(np.asarray(ripple, dtype=float)), np.atleast_1d(np.asarray(settling, dtype=float)),
               np.atleast_1d(np.asarray(tracking, dtype=float)))
     if diverged or not all(np.all(np.isfinite(v)) for v in values):
-        return float(weights.divergence_penalty)
+        return diverged_cost(survived_fraction, weights.cap)
     if any(np.any(v < 0) for v in values):
         raise ValueError("ripple, settling and tracking must be >= 0")
     total = weights.w_ripple + weights.w_settling + weights.w_tracking
@@ -669,14 +693,15 @@ class EpisodeMetrics:
                      q=None, x_d=None, tool=None, tool_reference=None, barrier_violations: int = 0,
                      peak_contact_force_N: Any = float("nan"), contact_events: Any = 0,
                      energy_J: float = float("nan"), diverged: bool = False,
-                     diverged_reason: str = "", extra: dict | None = None) -> "EpisodeMetrics":
+                     diverged_reason: str = "", survived_fraction: float = 0.0,
+                     extra: dict | None = None) -> "EpisodeMetrics":
         """Compute every metric and the cost from logged signals.
 
         baseline_ripple A⁰_j [N·m], baseline_settling T⁰_s,j [s] and baseline_tracking Q⁰_j [rad]
         come from the no-PID run; t_quiet starts the pre-impact window of the settling level.
         A run whose log ends before ``t_impact`` or holds non-finite torque errors is treated as
-        diverged: the metrics that cannot be computed are NaN and the cost is the divergence
-        penalty.
+        diverged: the metrics that cannot be computed are NaN and the cost is `diverged_cost`
+        of ``survived_fraction`` (t_diverged / T of the run; 0, the full penalty, if unknown).
         """
         e, tt = _signals(torque_error, t)
         n = e.shape[1]
@@ -712,7 +737,7 @@ class EpisodeMetrics:
                            baseline_tracking, window_s)
         cost = episode_cost(ripple, settling, window_rms, baseline_ripple, baseline_settling, baseline_tracking,
                             window_s, weights, diverged=bool(diverged), barrier_violations=barrier_violations,
-                            never_settled=never)
+                            never_settled=never, survived_fraction=survived_fraction)
         if not diverged and not np.all(np.isfinite(window_rms)):  # episode_cost scored it as diverged
             diverged, reason = True, reason or "non-finite tracking error"
         return cls(ripple_Nm=ripple, ripple_rms_Nm=rms, settling_s=settling, never_settled=never,

@@ -31,8 +31,11 @@ from __future__ import annotations
 
 import warnings
 
+import math
+
 import numpy as np
 
+from optimizers.budget import budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_float, positive_int
@@ -49,7 +52,8 @@ class CMAES(AskTellTuner):
     sigma0 : float
         Initial step size as a fraction of the box width (0.25).
     popsize : int >= 2 or None
-        Offspring per generation (None: pycma's 4 + floor(3 ln d)).
+        Offspring per generation (None: pycma's 4 + floor(3 ln d), at most budget / 5, at least 2;
+        ``optimizers.budget``).
     restarts : bool
         Start a new run when pycma stops (True) or stop the tuner (False).
     options : dict or None
@@ -62,10 +66,13 @@ class CMAES(AskTellTuner):
         require("cma", "cma", "cmaes")  # fail at construction, not at the first ask
         self.sigma0 = positive_float("sigma0", sigma0)
         self.popsize = None if popsize is None else positive_int("popsize", popsize, 2)
+        self._search_dim = max(2, self.dim)  # see "One-dimensional boxes"
+        pycma_default = 4 + int(math.floor(3.0 * math.log(self._search_dim)))
+        if self.popsize is None and budget_size(pycma_default, budget, 2) < pycma_default:
+            self.popsize = budget_size(pycma_default, budget, 2)  # else pycma's own default, as before
         self.restarts = bool(restarts)
         self.extra_options = dict(options or {})
         self.run_log: list[dict] = []
-        self._search_dim = max(2, self.dim)  # see "One-dimensional boxes"
         self._es = None
         self._asked = None
         self._done_reasons: dict = {}

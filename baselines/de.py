@@ -32,6 +32,7 @@ import inspect
 import numpy as np
 from scipy.optimize import differential_evolution
 
+from optimizers.budget import budget_size
 from optimizers.registry import register
 from optimizers.checks import float_in, one_of, positive_int
 
@@ -61,16 +62,20 @@ def _mutation(mutation):
 
 @register("de")
 class DifferentialEvolution(RestartingScipyTuner):
-    """scipy DE (defaults: best1bin, F in [0.5, 1), CR 0.7, 15 d members), one generation per ask()."""
+    """scipy DE (defaults: best1bin, F in [0.5, 1), CR 0.7, 15 d members, fewer at a small budget), one
+    generation per ask()."""
 
-    def __init__(self, bounds, seed, budget=None, *, strategy: str = "best1bin", popsize: int = 15,
+    def __init__(self, bounds, seed, budget=None, *, strategy: str = "best1bin", popsize: int | None = None,
                  mutation=(0.5, 1.0), recombination: float = 0.7, tol: float = 0.01,
                  init: str = "latinhypercube", restarts: bool = True):
         # Settings must exist before the base class starts the first run, and are
         # checked here: scipy would only complain in the worker, at the first ask().
         self.strategy = one_of("strategy", strategy, STRATEGIES)
-        # popsize is scipy's multiplier: the population is max(5, popsize * d) members.
-        self.popsize = positive_int("popsize", popsize)
+        # popsize is scipy's multiplier: the population is max(5, popsize * d) members. None: 15,
+        # at most budget / (5 d) (at least 1; optimizers.budget), so the default population
+        # completes 5 generations where it can (the bench lists DE at budgets >= 5 max(5, d)).
+        dim = len(bounds)
+        self.popsize = budget_size(15, budget, 1, dim) if popsize is None else positive_int("popsize", popsize)
         self.mutation = _mutation(mutation)
         self.recombination = float_in("recombination", recombination, 0.0, 1.0)
         self.tol = float_in("tol", tol, 0.0, np.inf)

@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from optimizers.budget import budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_float, positive_int
@@ -38,7 +39,8 @@ class ParticleSwarm(AskTellTuner):
     Parameters
     ----------
     swarm_size : int >= 2 or None
-        Particles; None gives SPSO-2007's 10 + floor(2 sqrt(d)).
+        Particles; None gives SPSO-2007's 10 + floor(2 sqrt(d)), at most budget / 5 (at least 2;
+        ``optimizers.budget``).
     inertia, cognitive, social : float
         chi, chi*phi1, chi*phi2 of Clerc & Kennedy (0.7298, 1.49618, 1.49618).
     max_velocity : float
@@ -58,7 +60,7 @@ class ParticleSwarm(AskTellTuner):
         max_velocity: float = 1.0,
     ):
         super().__init__(bounds, seed, budget)
-        default_size = 10 + int(math.floor(2.0 * math.sqrt(self.dim)))
+        default_size = budget_size(10 + int(math.floor(2.0 * math.sqrt(self.dim))), budget, 2)
         self.swarm_size = positive_int("swarm_size", default_size if swarm_size is None else swarm_size, 2)
         self.inertia = positive_float("inertia", inertia)
         self.cognitive = positive_float("cognitive", cognitive)

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from optimizers.budget import budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_int
@@ -37,7 +38,7 @@ from .optional import require
 class TreeParzen(AskTellTuner):
     """optuna TPE through ask/tell; ``batch_size`` trials per ask()."""
 
-    def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, n_startup_trials: int = 10,
+    def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, n_startup_trials: int | None = None,
                  multivariate: bool = False):
         super().__init__(bounds, seed, budget)
         optuna = require("optuna", "optuna", "tpe")
@@ -45,7 +46,9 @@ class TreeParzen(AskTellTuner):
         self.batch_size = positive_int("batch_size", batch_size)
         sampler = optuna.samplers.TPESampler(
             seed=int(self.rng.integers(2**31 - 1)),
-            n_startup_trials=positive_int("n_startup_trials", n_startup_trials, 0),
+            # None: optuna's 10 random start-up trials, at most budget / 5 (optimizers.budget)
+            n_startup_trials=budget_size(10, budget, 1) if n_startup_trials is None
+            else positive_int("n_startup_trials", n_startup_trials, 0),
             multivariate=bool(multivariate),
         )
         self.study = optuna.create_study(direction="minimize", sampler=sampler)

@@ -86,6 +86,7 @@ import numpy as np
 from . import afsa_behaviours as fish
 from .afsa import ArtificialFishSwarm
 from .registry import register
+from .budget import budget_size
 from .checks import as_bounds, float_in, positive_float, positive_int
 
 #: smallest initial visual (unit-cube lengths)
@@ -94,6 +95,9 @@ VISUAL_FLOOR = 1e-6
 DEFAULT_HORIZON = 100
 #: Wang et al.'s decay constant in alpha = exp(-30 (t / T_max)^s)
 DECAY_CONSTANT = 30.0
+#: evaluations one fish spends per generation with the defaults (a prey probe, the swarm and
+#: follow moves and their fallbacks; 4 to 5 measured on the bench's toy): sizes the school
+EVALUATIONS_PER_FISH = 5
 
 
 def unit_ball_volume(dim: int) -> float:
@@ -134,7 +138,9 @@ class AdaptiveFishSwarm(ArtificialFishSwarm):
     ----------
     bounds, seed, budget
         See ``AskTellTuner``. The budget sets the shrink schedule's horizon.
-    n_fish : int >= 2
+    n_fish : int >= 2 or None
+        None: 5, fewer at a small budget, at most budget / (5 · EVALUATIONS_PER_FISH), at least 2
+        (``optimizers.budget``), so the school completes 5 generations from a budget of 50.
         School size.
     expected_neighbours : float > 0
         Partners a fish expects within the initial visual (sets visual_0).
@@ -156,7 +162,7 @@ class AdaptiveFishSwarm(ArtificialFishSwarm):
         seed,
         budget=None,
         *,
-        n_fish: int = 5,
+        n_fish: int | None = None,
         expected_neighbours: float = 1.0,
         step_ratio: float = 0.5,
         min_fraction: float = 1e-2,
@@ -172,7 +178,10 @@ class AdaptiveFishSwarm(ArtificialFishSwarm):
         # The parent starts the run (asks the first school) inside its __init__, and the run reads
         # the schedule, so the schedule is set up first from the raw arguments.
         dim = as_bounds(bounds).shape[0]
-        n_fish = positive_int("n_fish", n_fish, minimum=2)
+        # None: 5 fish, fewer at small budgets so the school completes MIN_GENERATIONS generations
+        # (a generation costs about EVALUATIONS_PER_FISH evaluations per fish; optimizers.budget)
+        n_fish = budget_size(5, budget, 2, EVALUATIONS_PER_FISH) if n_fish is None \
+            else positive_int("n_fish", n_fish, minimum=2)
         self.expected_neighbours = positive_float("expected_neighbours", expected_neighbours)
         self.step_ratio = positive_float("step_ratio", step_ratio)
         self.min_fraction = float_in("min_fraction", min_fraction, 0.0, 1.0)

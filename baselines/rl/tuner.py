@@ -47,6 +47,12 @@ DEFAULT_HYPERPARAMS = {
     "td3": {"learning_starts": 16, "batch_size": 32, "train_freq": 1, "gradient_steps": 4, "learning_rate": 1e-3,
             "buffer_size": 10000, "gamma": 0.0, "noise_std": 0.2, "policy_kwargs": {"net_arch": [32, 32]}},
 }
+#: PPO's first update comes by budget / this many evaluations (its rollout n_envs × n_steps)
+FIRST_UPDATE_FRACTION = 4
+#: PPO's default batch (`n_envs` points) and rollout (`n_steps` batches) at budgets >= 128
+PPO_N_ENVS, PPO_N_STEPS = 8, DEFAULT_HYPERPARAMS["ppo"]["n_steps"]
+#: the smallest rollout SB3's PPO trains on (its advantage normalisation needs two samples)
+PPO_MIN_ROLLOUT = 2
 #: seconds `close()` waits for the learner thread to leave SB3
 JOIN_TIMEOUT_S = 30.0
 
@@ -110,8 +116,9 @@ class RLTuner(AskTellTuner):
 
     Parameters
     ----------
-    n_envs : int
+    n_envs : int or None
         Points per ask (the agent's vector-env width): one batch of the problem's vector env.
+        None: 8 (PPO: fewer at a small budget, see `ppo_rollout`).
     hyperparams : dict or None
         SB3 constructor keywords over DEFAULT_HYPERPARAMS[algorithm] (`noise_std` for TD3's
         Gaussian action noise, in [−1, 1] action units).
@@ -123,17 +130,20 @@ class RLTuner(AskTellTuner):
 
     algorithm = "ppo"
 
-    def __init__(self, bounds, seed, budget=None, *, n_envs: int = 8, hyperparams: dict | None = None,
+    def __init__(self, bounds, seed, budget=None, *, n_envs: int | None = None, hyperparams: dict | None = None,
                  reward_floor: float = -10.0, final_policy_evaluation: bool = True):
         super().__init__(bounds, seed, budget)
         if self.budget is None:
             raise ValueError("budget: an RL tuner sizes its training by its budget; give one")
-        self.n_envs = positive_int("n_envs", n_envs)
+        self.n_envs = PPO_N_ENVS if n_envs is None else positive_int("n_envs", n_envs)
         self.reward_floor = float(reward_floor)
         if not np.isfinite(self.reward_floor):
             raise ValueError(f"reward_floor: expected a finite number, got {reward_floor!r}")
         self.final_policy_evaluation = bool(final_policy_evaluation)
         self.hyperparams = dict(DEFAULT_HYPERPARAMS[self.algorithm])
+        if self.algorithm == "ppo" and n_envs is None and "n_steps" not in (hyperparams or {}):
+            self.n_envs, rollout = ppo_rollout(self.budget)
+            self.hyperparams.update(rollout)
         self.hyperparams.update(hyperparams or {})
         self.policy_x: np.ndarray | None = None
         self.policy_cost: float | None = None
@@ -250,6 +260,21 @@ class RLTuner(AskTellTuner):
 
 
 @register("ppo-tuner")
+def ppo_rollout(budget: int) -> tuple[int, dict]:
+    """(n_envs, {n_steps, batch_size}) of PPO for ``budget``: the first update (after n_envs × n_steps
+    evaluations) comes by budget / FIRST_UPDATE_FRACTION, with the defaults (8 envs × 4 steps,
+    batches of 16) from a budget of 128 on. n_steps stays a power of two so that batch_size divides
+    the rollout. Below a budget of FIRST_UPDATE_FRACTION × PPO_MIN_ROLLOUT (8) the smallest rollout
+    (2) comes later than budget / 4, and the bench does not list ppo-tuner there."""
+    rollout = max(PPO_MIN_ROLLOUT, int(budget) // FIRST_UPDATE_FRACTION)
+    n_envs = min(PPO_N_ENVS, rollout)
+    n_steps = 1
+    while 2 * n_steps <= min(PPO_N_STEPS, rollout // n_envs):
+        n_steps *= 2
+    batch_size = min(DEFAULT_HYPERPARAMS["ppo"]["batch_size"], n_envs * n_steps)
+    return n_envs, {"n_steps": n_steps, "batch_size": batch_size}
+
+
 class PPOTuner(RLTuner):
     """PPO (SB3) as a budgeted tuner: batches of `n_envs` points, an update every `n_steps` batches."""
 

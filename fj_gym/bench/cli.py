@@ -136,6 +136,10 @@ def command_list() -> int:
                 else f" [about {estimate / 3600:.1f} h")
         took += " with 2 workers on 2 cores]" if took else ""
         print(f"  {plan.name}{default}: {plan.description}{took}")
+        left_out = plans.unlisted(plan)
+        if left_out:
+            print("    not listed (budget below its plans.min_budget): "
+                  + ", ".join(f"{tuner} at {budget} on {scenario}" for tuner, scenario, budget in left_out))
     return 0
 
 

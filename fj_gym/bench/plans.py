@@ -10,6 +10,18 @@ reaches ``fj-bench`` without an entry here; the analytic ``toy`` factories are t
 bench's own. A *plan* names tuners, scenarios, seeds and budgets; its cells are their
 product. Tuners come from ``optimizers.registry`` (entry points).
 
+Budgets at which tuners work (docs/tuners.md, "Budgets"): a population tuner's default size
+follows the budget (`optimizers.budget`: at most budget / 5, so its default settings complete
+`MIN_GENERATIONS` = 5 generations; ``ppo-tuner`` makes its first update by budget / 4), and a
+plan's cells leave out a tuner at a budget below its `min_budget`, the smallest at which its
+smallest workable population does so: ``afsa`` (the paper's 50 fish, kept) from 5 × 50 = 250,
+where its school has been evaluated and swims (a generation of the paper's settings costs about
+5 evaluations per fish, so it completes one by about 400 and four by 1000); ``afsa-adaptive``
+(2 fish, about 5 evaluations each per generation) from 50; DE (scipy's at least max(5, d)
+members) from 5 max(5, d); PSO and CMA-ES (2 members) from 10; Nelder-Mead (a simplex of d + 1
+points) from 5 (d + 1); ``ppo-tuner`` (a rollout of 2) from 8. `unlisted` names what a plan
+leaves out, and `fj-bench list` and the report say so.
+
 Plan times: `estimated_wall_s` from the measured cost of one charged
 evaluation (the mean J over K = 8 training draws) and of one held-out draw in a
 bench worker, with two workers on this 2-core machine (`fj-bench list` prints
@@ -22,6 +34,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+
+from optimizers.budget import MIN_GENERATIONS
 
 from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
 from ..task.scenario import DESCRIPTIONS, sweep_scenario_name
@@ -37,6 +51,51 @@ PLUGINS_ENV = "FJ_BENCH_PLUGINS"
 #: tuners offered the gains box itself rather than [0, 1]^d: the paper-settings AFSA's visual (1) and
 #: step (0.1) are in gains units (paper sec. 4), so the unit box would turn them into other settings
 NATIVE_COORDINATE_TUNERS = frozenset({"afsa"})
+#: the paper-settings AFSA's school, which the bench keeps at every budget it lists it
+PAPER_AFSA_FISH = 50
+#: evaluations per member and generation of the tuners whose generation is more than one point each
+EVALUATIONS_PER_MEMBER = {"afsa-adaptive": 5}
+#: each tuner's smallest workable population at dimension d (the budget rule's minimum)
+SMALLEST_POPULATION = {
+    "afsa": lambda d: PAPER_AFSA_FISH,
+    "afsa-adaptive": lambda d: 2,
+    "de": lambda d: max(5, d),
+    "pso": lambda d: 2,
+    "cmaes": lambda d: 2,
+    "nelder-mead": lambda d: d + 1,
+}
+#: ppo-tuner: first update by budget / 4 with a rollout of at least 2 (baselines.rl.tuner.ppo_rollout)
+PPO_MIN_BUDGET = 8
+
+
+def min_budget(tuner: str, dim: int) -> int:
+    """The smallest budget at which the bench lists ``tuner`` on a ``dim``-D problem: its smallest
+    population completes MIN_GENERATIONS generations (the paper AFSA: its 50 fish can swarm;
+    ppo-tuner: its first update comes by budget / 4). 1 for tuners without a population."""
+    if tuner == "ppo-tuner":
+        return PPO_MIN_BUDGET
+    smallest = SMALLEST_POPULATION.get(tuner)
+    if smallest is None:
+        return 1
+    return int(MIN_GENERATIONS * smallest(dim) * EVALUATIONS_PER_MEMBER.get(tuner, 1))
+
+
+def scenario_dim(scenario: str) -> int:
+    """The gains' dimension of a registered problem factory (3 shared, 18 per joint)."""
+    factory = PROBLEM_FACTORIES[scenario].make_problem
+    return 18 if getattr(factory, "per_joint", False) else 3
+
+
+def unlisted(plan: "Plan", scenarios=None, budgets=None) -> list:
+    """(tuner, scenario, budget) triples a plan of every registered tuner leaves out: the budget is
+    below the tuner's `min_budget`. A plan that names its tuners (or a ``--tuners`` list) gets them
+    at every budget, as asked: [] for it."""
+    if plan.tuners is not None:
+        return []
+    scenarios = plan.scenarios if scenarios is None else scenarios
+    budgets = plan.budgets if budgets is None else budgets
+    return [(tuner, scenario, int(budget)) for scenario in scenarios for budget in budgets
+            for tuner in plan.tuner_names() if budget < min_budget(tuner, scenario_dim(scenario))]
 
 
 #: wall of one charged evaluation of an env scenario (8 training episodes) and of one held-out draw,
@@ -266,8 +325,13 @@ def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     n_tuners = len(plan.tuner_names())
     draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
     point_s = draws * VALIDATION_DRAW_WALL_S
-    per_seed = sum(EVALUATION_WALL_S * budget + point_s * len(checkpoints(budget)) for budget in plan.budgets)
-    total = len(plan.scenarios) * (n_tuners * len(plan.seeds) * per_seed + len(plan.references) * point_s)
+    left_out = unlisted(plan)
+    total = 0.0
+    for scenario in plan.scenarios:
+        for budget in plan.budgets:
+            listed = n_tuners - sum(s == scenario and b == budget for _, s, b in left_out)
+            total += listed * len(plan.seeds) * (EVALUATION_WALL_S * budget + point_s * len(checkpoints(budget)))
+        total += len(plan.references) * point_s
     return total / workers
 
 

@@ -202,6 +202,21 @@ def _definitions(rows) -> list:
     ]
 
 
+def _unlisted_lines(rows, scenario, budget) -> list:
+    """The tuners the rows' plans leave out of this table: the budget is below their min_budget."""
+    from . import plans as registry
+
+    names = sorted({str(r.get("plan")) for r in rows if r.get("scenario") == scenario})
+    left_out = sorted({tuner for name in names if name in registry.PLANS and scenario in registry.PROBLEM_FACTORIES
+                       for tuner, _, _ in registry.unlisted(registry.PLANS[name], [scenario], [budget])})
+    if not left_out:
+        return []
+    dim = registry.scenario_dim(scenario)
+    return ["Not listed at this budget (it cannot complete 5 generations, or ppo-tuner its first update "
+            "by budget / 4, here; docs/tuners.md): "
+            + ", ".join(f"{t} (from {registry.min_budget(t, dim)})" for t in left_out) + ".", ""]
+
+
 def markdown(summaries, rows, directory=None, comparisons=()) -> str:
     """summary.md: what limits the reading, definitions, then per table "better than untuned?", the
     omnibus and pairwise tests, cost and scores, and the per-joint metrics at the median run."""
@@ -229,6 +244,7 @@ def markdown(summaries, rows, directory=None, comparisons=()) -> str:
     for (scenario, budget), table in by_table.items():
         lines += [f"## {scenario}, budget {budget}", ""]
         lines += _untuned_table(table)
+        lines += _unlisted_lines(rows, scenario, budget)
         if (scenario, budget) in compared:
             lines += _comparison_lines(compared[(scenario, budget)])
         lines += _cost_table(table)

@@ -100,17 +100,20 @@ def plan_cells(plan: plans.Plan, *, tuners=None, scenarios=None, seeds=None, bud
     """Every cell of ``plan`` (overrides replace the plan's lists), references first.
 
     Reference cells are one per scenario (at the first seed): the held-out set
-    does not depend on the seed, so the same score goes into every table.
+    does not depend on the seed, so the same score goes into every table. A plan of every
+    registered tuner leaves out a tuner at a budget below its `plans.min_budget` (`plans.unlisted`).
     """
-    tuners = list(tuners) if tuners is not None else plan.tuner_names()
     scenarios = list(scenarios) if scenarios is not None else list(plan.scenarios)
     seeds = list(seeds) if seeds is not None else list(plan.seeds)
     budgets = list(budgets) if budgets is not None else list(plan.budgets)
+    left_out = set() if tuners is not None else set(plans.unlisted(plan, scenarios, budgets))
+    tuners = list(tuners) if tuners is not None else plan.tuner_names()
     cells = [Cell(plan.name, "reference", name, scenario, seeds[0], 0, {}, plugins, plan.validation_size)
              for scenario in scenarios for name in plan.references]
     cells += [Cell(plan.name, "tuner", tuner, scenario, int(seed), int(budget),
                    dict(plan.tuner_settings.get(tuner, {})), plugins, plan.validation_size)
-              for scenario in scenarios for budget in budgets for tuner in tuners for seed in seeds]
+              for scenario in scenarios for budget in budgets for tuner in tuners for seed in seeds
+              if (tuner, scenario, int(budget)) not in left_out]
     return cells
 
 

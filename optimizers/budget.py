@@ -1,0 +1,24 @@
+"""How a population tuner's default size follows its budget (docs/tuners.md, "Budgets").
+
+Rule: a tuner built with a budget and without an explicit size takes
+
+    size = max(minimum, min(default, budget // (MIN_GENERATIONS · evaluations per member)))
+
+so that its default settings complete at least ``MIN_GENERATIONS`` generations within the
+budget (a population of at most budget / 5 for tuners that spend one evaluation per member and
+generation), while at budgets large enough for the default size nothing changes, bit for bit.
+Without a budget the default stands. A tuner whose smallest workable population cannot do this
+at some budget is not listed there by ``fj-bench`` (``fj_gym.bench.plans.min_budget``).
+"""
+from __future__ import annotations
+
+#: the fewest generations a population tuner's default settings complete within its budget
+MIN_GENERATIONS = 5
+
+
+def budget_size(default: int, budget: int | None, minimum: int, evaluations_per_member: float = 1.0) -> int:
+    """The population size for ``budget`` by the rule above (``default`` when budget is None)."""
+    if budget is None:
+        return int(default)
+    affordable = int(budget // (MIN_GENERATIONS * evaluations_per_member))
+    return int(max(minimum, min(default, affordable)))

@@ -12,13 +12,18 @@ at some budget is not listed there by ``fj-bench`` (``fj_gym.bench.plans.min_bud
 """
 from __future__ import annotations
 
+import numpy as np
+
 #: the fewest generations a population tuner's default settings complete within its budget
 MIN_GENERATIONS = 5
 
 
 def budget_size(default: int, budget: int | None, minimum: int, evaluations_per_member: float = 1.0) -> int:
-    """The population size for ``budget`` by the rule above (``default`` when budget is None)."""
-    if budget is None:
+    """The population size for ``budget`` by the rule above; ``default`` when budget is None, or not
+    a positive integer, or evaluations_per_member not positive (the tuner's own checks then name
+    the bad argument)."""
+    valid = isinstance(budget, (int, np.integer)) and not isinstance(budget, bool) and budget > 0
+    if not valid or not evaluations_per_member > 0:
         return int(default)
     affordable = int(budget // (MIN_GENERATIONS * evaluations_per_member))
     return int(max(minimum, min(default, affordable)))

@@ -259,7 +259,6 @@ class RLTuner(AskTellTuner):
             thread.join(JOIN_TIMEOUT_S)
 
 
-@register("ppo-tuner")
 def ppo_rollout(budget: int) -> tuple[int, dict]:
     """(n_envs, {n_steps, batch_size}) of PPO for ``budget``: the first update (after n_envs × n_steps
     evaluations) comes by budget / FIRST_UPDATE_FRACTION, with the defaults (8 envs × 4 steps,
@@ -275,6 +274,7 @@ def ppo_rollout(budget: int) -> tuple[int, dict]:
     return n_envs, {"n_steps": n_steps, "batch_size": batch_size}
 
 
+@register("ppo-tuner")
 class PPOTuner(RLTuner):
     """PPO (SB3) as a budgeted tuner: batches of `n_envs` points, an update every `n_steps` batches."""
 

@@ -268,8 +268,8 @@ def register_plan(plan: Plan) -> Plan:
 register_plan(Plan(
     "quick",
     "Every tuner on `paper`, 3 seeds, budget 10, scored on the first 32 held-out draws (relative SE ~1.7%, "
-    "twice the full set's): a smoke plan that shows the harness end to end; at this budget the population "
-    "tuners are still in their first sample.",
+    "twice the full set's): a smoke plan that shows the harness end to end; the tuners that cannot complete "
+    "5 generations at budget 10 (min_budget: afsa, afsa-adaptive, de, nelder-mead) are left out.",
     scenarios=("paper",), seeds=tuple(range(3)), budgets=(10,), validation_size=32))
 register_plan(Plan(
     "paper",

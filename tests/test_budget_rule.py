@@ -111,3 +111,13 @@ def test_ppo_tuner_updates_by_a_quarter_of_every_listed_budget(budget):
     optimizers.minimize_problem(made, UnitBoxProblem(problem))
     assert updates_at and updates_at[0] <= budget / 4
     assert made.model._n_updates >= 1
+
+
+def test_the_report_names_the_tuners_a_plan_leaves_out():
+    from fj_gym.bench.report import _unlisted_lines
+
+    rows = [{"plan": "quick", "scenario": "paper", "kind": "tuner", "tuner": "pso", "budget": 10}]
+    text = " ".join(_unlisted_lines(rows, "paper", 10))
+    for tuner in ("afsa", "afsa-adaptive", "de", "nelder-mead"):
+        assert f"{tuner} (from {plans.min_budget(tuner, 3)})" in text
+    assert "pso" not in text and _unlisted_lines(rows, "paper", 1000) == []

@@ -79,9 +79,10 @@ Guards, all documented constants:
   costs at most J_CAP: "three times worse than untuned" is already a run no tuner keeps,
   and the cap bounds what one held-out draw can do to a mean of K draws (at most
   (J_CAP + 1 − J_other)/K; 3/128 ≈ 0.023 against a draw at the untuned J = 1, below the
-  seed-to-seed spread of a tuner's median, about 0.17 on the paper plan), while the cost stays
-  graded where tuners are compared (the paper plan's validated incumbents lie around 0.8 to
-  1.5); beyond three times untuned a run is a failure whatever its exact J.
+  seed-to-seed IQR of a tuner's validated J, 0.05–0.2 on the paper plan, docs/findings.md),
+  while the cost stays graded where tuners are compared (the paper plan's median validated
+  incumbents lie between 0.96 and 1.15); beyond three times untuned a run is a failure
+  whatever its exact J.
 * A diverged run (``diverged=True``, or any NaN/inf in the ripple, settling or tracking of
   the run) costs :func:`diverged_cost`: ``J_CAP + 1 − DIVERGED_SURVIVAL_CREDIT · s`` with
   ``s = clip(t_diverged / T, 0, 1)`` the fraction of the episode it survived (0 when the

@@ -31,7 +31,7 @@ from fj_gym.bench.storage import read_runs  # noqa: E402
 from fj_gym.envs.options import resolve_scenario  # noqa: E402
 from fj_gym.sim.stepping import StepControl  # noqa: E402
 from fj_gym.task.episode import evaluate  # noqa: E402
-from fj_gym.task.metrics import COST_CAP  # noqa: E402
+from fj_gym.task.metrics import is_divergence_cost  # noqa: E402
 from fj_gym.task.scenario_sets import scenario_set  # noqa: E402
 
 FINER_LEVELS = StepControl(max_level=8)
@@ -42,7 +42,7 @@ def penalised_draws(row: dict) -> tuple[np.ndarray, np.ndarray]:
     """(indices of the held-out draws at the divergence penalty, every draw's cost) of a bench row."""
     costs = row.get("val_costs") or []
     costs = np.asarray(costs[0] if costs and isinstance(costs[0], list) else costs, dtype=float)
-    return np.flatnonzero(costs > COST_CAP), costs
+    return np.flatnonzero([is_divergence_cost(c) for c in costs]), costs
 
 
 def main(argv=None) -> int:
@@ -86,7 +86,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - started
 
     finished = [r for r in reruns if not (r["finer"].diverged and r["newton"].diverged)]
-    reproduced = sum(r["default"].cost > COST_CAP for r in reruns)
+    reproduced = sum(is_divergence_cost(r["default"].cost) for r in reruns)
     named = sum("integrator failure" in r["default"].diverged_reason for r in reruns)
     lines = ["# Held-out divergences that are step-control failures", "",
              f"Rebuilt by `python scripts/integrator_failures.py --bench {bench.relative_to(ROOT) if bench.is_relative_to(ROOT) else bench}` "

@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 import fj_gym
 from fj_gym.constants import PID_HIGH as HIGH, PID_LOW as LOW
-from fj_gym.task.metrics import COST_CAP
+from fj_gym.task.metrics import is_divergence_cost
 
 
 def actions(count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +60,7 @@ def main(argv=None) -> None:
              f"`python scripts/random_actions.py --count {args.count} --batch {args.batch} "
              f"--scenario {args.scenario} --seed {args.seed}`: {wall:.0f} s wall through the vector env "
              f"({args.count / wall:.2f} evaluations/s).", "",
-             f"| actions | n | clipped | finite reward | finite obs | diverged (reward < −{COST_CAP:g}) "
+             "| actions | n | clipped | finite reward | finite obs | diverged (−reward a divergence cost) "
              "| reward min | median | max |", "|---|---|---|---|---|---|---|---|---|"]
     for name in ("in box", "box ×3", "all"):
         mask = np.ones(args.count, dtype=bool) if name == "all" else group == name
@@ -68,9 +68,11 @@ def main(argv=None) -> None:
         lines.append(f"| {name} | {mask.sum()} | {clipped[mask].sum()} | {np.isfinite(r).sum()} "
                      f"| {obs_finite[mask].sum()} | {diverged[mask].sum()} | {r.min():.2f} | {np.median(r):.3f} "
                      f"| {r.max():.3f} |")
-    flagged_ok = bool(np.all(rewards[diverged] < -COST_CAP) and np.all(rewards[~diverged] >= -COST_CAP))
+    costs = -rewards
+    flagged_ok = bool(all(is_divergence_cost(c) for c in costs[diverged])
+                      and not any(is_divergence_cost(c) for c in costs[~diverged]))
     lines += ["", f"Every reward finite: {bool(np.all(np.isfinite(rewards)))}. Diverged runs are exactly the "
-              f"ones with reward below −{COST_CAP:g}: {flagged_ok}. Clipped exactly when outside the box: "
+              f"ones whose cost is a divergence cost (metrics.is_divergence_cost): {flagged_ok}. Clipped exactly when outside the box: "
               f"{bool(np.array_equal(clipped, np.any((gains < LOW) | (gains > HIGH), axis=1)))}.", ""]
     text = "\n".join(lines)
     print(text)

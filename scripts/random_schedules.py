@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import fj_gym
-from fj_gym.task.metrics import COST_CAP
+from fj_gym.task.metrics import COST_CAP, SATURATION_SPAN, is_divergence_cost
 
 COMMAND = "python scripts/random_schedules.py --write results/random_schedules.md"
 
@@ -59,16 +59,17 @@ def main(argv=None) -> int:
              f"Normalized gains redrawn every {args.segment_s * 1000:.0f} ms from N(0, σ²), clipped to "
              f"[−1, 1] (0: the centre of the box, no PID; σ = 0.37 is `log_std_init = −1`, the tuning mode's PPO setting), "
              f"on the {args.draws} training draws of `{args.scenario}`, one schedule per draw (seed {args.seed}). "
-             f"J = 1 is untuned (σ = 0); a finished episode costs at most {COST_CAP:g}, a diverged one more.", "",
+             f"J = 1 is untuned (σ = 0); a finished episode costs at most {COST_CAP + SATURATION_SPAN:g}, a diverged one more.", "",
              "| σ | gains | diverged | median J of the rest | max J of the rest |", "|---|---|---|---|---|"]
     for sigma in args.sigmas:
         for redraw in (True, False):
             costs = random_schedule_costs(sigma, args.scenario, args.segment_s, args.draws, args.seed, redraw)
-            finished = costs[costs <= COST_CAP]
+            diverged = np.array([is_divergence_cost(c) for c in costs], dtype=bool)
+            finished = costs[~diverged]
             median = f"{np.median(finished):.2f}" if finished.size else "–"
             worst = f"{np.max(finished):.2f}" if finished.size else "–"
             kind = "redrawn every segment" if redraw else "one draw per episode"
-            lines.append(f"| {sigma:g} | {kind} | {int((costs > COST_CAP).sum())}/{args.draws} | {median} | {worst} |")
+            lines.append(f"| {sigma:g} | {kind} | {int(diverged.sum())}/{args.draws} | {median} | {worst} |")
     text = "\n".join(lines) + "\n"
     if args.write is None:
         sys.stdout.write(text)

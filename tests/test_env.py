@@ -10,7 +10,7 @@ import pytest
 
 import fj_gym
 from fj_gym.task.scenario import make_scenario
-from fj_gym.task.metrics import COST_CAP
+from fj_gym.task.metrics import COST_CAP, is_divergence_cost
 
 # A 0.3 s task (impact at 0.2 s) keeps checker and PPO runs cheap; the physics is the full model.
 TINY = make_scenario("short").replace(name="tiny", duration_s=0.3, impact_time_s=0.2, ramp_s=0.1)
@@ -204,7 +204,8 @@ def test_fifty_random_actions_in_and_beyond_the_box_stay_finite():
         outside = np.any((actions < low) | (actions > high), axis=1)
         assert np.array_equal(infos["action_clipped"], outside)
         flagged = infos["diverged"]
-        assert np.all(rewards[flagged] < -COST_CAP) and np.all(rewards[~flagged] >= -COST_CAP)
+        assert all(is_divergence_cost(-r) for r in rewards[flagged])
+        assert not any(is_divergence_cost(-r) for r in rewards[~flagged])
         diverged += int(flagged.sum())
     assert 0 <= diverged < 50
 

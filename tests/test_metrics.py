@@ -11,6 +11,9 @@ from hypothesis import strategies as st
 
 from fj_gym.task.metrics import (
     COST_CAP,
+    SATURATION_SPAN,
+    is_divergence_cost,
+    saturated_cost,
     DIVERGED_SURVIVAL_CREDIT,
     SETTLING_ABSOLUTE_FLOOR_NM,
     CostWeights,
@@ -344,7 +347,7 @@ def test_zero_baseline_gives_finite_cost():
     j_same = _cost(a0, t0, q0, a0, t0, q0)
     assert math.isfinite(j_same) and j_same == pytest.approx((4 / 6) / 3)
     j = _cost(a0 + 0.1, t0 + 0.5, q0 + 1e-4, a0, t0, q0)
-    assert math.isfinite(j) and j <= COST_CAP
+    assert math.isfinite(j) and j <= COST_CAP + SATURATION_SPAN
     # The settling baseline is floored at 5% of the window: 0.5 s over a 0.15 s floor.
     assert cost_terms(a0, t0 + 0.5, q0, a0, t0, q0, WINDOW).settling == pytest.approx(0.5 / (0.05 * WINDOW))
     assert _cost(np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)) == 0.0
@@ -366,8 +369,9 @@ def test_a_diverged_draw_costs_more_than_any_finished_one_graded_by_survival():
                 for scale in (0.0, 0.5, 1.0, 3.0, 1e6) for violations in (0, 2, 10 ** 6)]
     survived = np.linspace(1e-3, 1.2, 50)  # a divergence at the last tick lands a tick past T
     diverged = [_cost(a0, t0, q0, a0, t0, q0, diverged=True, survived_fraction=s) for s in survived]
-    assert max(finished) == COST_CAP and min(diverged) > max(finished)
+    assert COST_CAP < max(finished) <= COST_CAP + SATURATION_SPAN and min(diverged) > max(finished)
     assert max(diverged) < COST_CAP + 1.0
+    assert not any(is_divergence_cost(c) for c in finished) and all(is_divergence_cost(c) for c in diverged)
     assert np.all(np.diff(diverged) <= 0) and diverged[0] > diverged[-1]  # longer survival, lower cost
 
 
@@ -380,11 +384,15 @@ def test_nonfinite_input_is_diverged(bad, which):
     assert _cost(*values, a0, t0, q0) == COST_CAP + 1.0
 
 
-def test_non_diverged_cost_is_clipped_below_penalty():
+def test_non_diverged_cost_saturates_below_penalty():
     a0, t0, q0 = _baselines()
-    assert _cost(np.full(N, 1e250), t0, q0, a0, t0, q0) == COST_CAP
-    assert _cost(a0, t0, q0, a0, t0, q0, barrier_violations=10 ** 6) == COST_CAP
+    assert _cost(np.full(N, 1e250), t0, q0, a0, t0, q0) == pytest.approx(COST_CAP + SATURATION_SPAN)
+    assert COST_CAP < _cost(a0, t0, q0, a0, t0, q0, barrier_violations=10 ** 6) <= COST_CAP + SATURATION_SPAN
     assert _cost(2.0 * a0, t0, q0, a0, t0, q0) == pytest.approx(4.0 / 3.0)  # below the cap J is unchanged
+    # Beyond the cap a worse run still costs more (a search keeps its slope), bounded below the penalty.
+    beyond = [_cost(scale * a0, t0, q0, a0, t0, q0) for scale in (9.0, 20.0, 100.0, 1e4)]
+    assert COST_CAP < beyond[0] and np.all(np.diff(beyond) > 0) and beyond[-1] < COST_CAP + SATURATION_SPAN
+    assert saturated_cost(6.0) == pytest.approx(COST_CAP + SATURATION_SPAN * 0.5)
 
 
 def test_barrier_and_never_settled_penalties():
@@ -446,7 +454,7 @@ def test_cost_finite_bounded_and_monotone(a0, t0, q0, a, ts, q, j, bump, violati
     a0, t0, q0, a, ts, q = map(np.array, (a0, t0, q0, a, ts, q))
     cost = _cost(a, ts, q, a0, t0, q0, barrier_violations=violations)
     assert math.isfinite(cost)
-    assert 0.0 <= cost <= COST_CAP < diverged_cost(1.0)
+    assert 0.0 <= cost <= COST_CAP + SATURATION_SPAN < diverged_cost(1.0)
     for values in ((a, ts, q), ):
         for k in range(3):
             worse = [v.copy() for v in values]

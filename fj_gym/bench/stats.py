@@ -28,9 +28,9 @@ Definitions (also printed in summary.md)
 * **Smallest attainable p**: two-sided exact signed-rank over n nonzero differences
   2^(1-n); rank-sum of n1 against n2, 2 / C(n1+n2, n1). Times the size of its Holm
   family, it says whether a table's seeds can reach significance at all.
-* **Diverged draw**: a held-out draw whose cost is above the finished-run cap J_CAP =
-  COST_CAP (fj_gym.task.metrics): every finished run costs at most J_CAP, every diverged one
-  J_CAP + 1 − ½ (t_diverged / T) > J_CAP.
+* **Diverged draw**: a held-out draw whose cost is a divergence cost
+  (`fj_gym.task.metrics.is_divergence_cost`): every finished run costs less than
+  J_CAP + ¼ (J_CAP = COST_CAP), every diverged one J_CAP + 1 − ½ (t_diverged / T) ≥ J_CAP + ½.
 * **Single-draw shift**: max_i |mean of the draws without draw i - mean of all draws|
   = max_i |x_i - mean| / (n - 1), the most one draw moves a row's validated mean;
   compared with the seed-to-seed IQR of the row's tuner and budget.
@@ -56,7 +56,7 @@ from itertools import combinations
 import numpy as np
 from scipy import stats as scipy_stats
 
-from ..task.metrics import COST_CAP
+from ..task.metrics import is_divergence_cost
 
 TARGET_FRACTION = 0.02
 ECDF_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5)
@@ -200,12 +200,12 @@ def bootstrap_median_difference_ci(first, second) -> tuple:
 
 # ------------------------------------------------------------ per-draw figures
 def diverged_draws(row: dict):
-    """How many held-out draws of ``row`` cost the divergence penalty (above ``COST_CAP``); None
+    """How many held-out draws of ``row`` cost the divergence penalty (`is_divergence_cost`); None
     when the row keeps no per-draw costs."""
     costs = row.get("val_costs")
     if costs is None:
         return None
-    return int(sum(c is not None and c > COST_CAP for c in costs))
+    return int(sum(c is not None and is_divergence_cost(c) for c in costs))
 
 
 def draw_median(row: dict) -> float:

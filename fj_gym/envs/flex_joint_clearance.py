@@ -94,8 +94,8 @@ class FlexJointClearanceEnv(gym.Env):
     * tuning: `reward = −J`, the cost of SPEC §4:
       J = (w_A·ripple + w_T·settling + w_Q·tracking)/W + penalties, each term
       normalised by the same scenario without PID (J = 1 is untuned). A
-      finished run's J is capped at J_CAP = `weights.cost_cap` (3: three times
-      worse than untuned); a diverged run costs J_CAP + 1 − ½ (t_diverged / T),
+      finished run's J saturates beyond J_CAP = `weights.cost_cap` (3: three times
+      worse than untuned) below J_CAP + ¼; a diverged run costs J_CAP + 1 − ½ (t_diverged / T),
       in [J_CAP + ½, J_CAP + 1] (`fj_gym.task.metrics.diverged_cost`: behind
       every finished run, less the longer it survived), with
       `info["diverged"] = True` and `info["diverged_reason"]` naming the cause

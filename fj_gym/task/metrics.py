@@ -76,7 +76,10 @@ Guards, all documented constants:
   the post-impact window (5%), so an untuned run that settles at once does not
   turn a few milliseconds into a huge ratio.
 * Bounded cost (:data:`COST_CAP` = J_CAP = 3, the ``cost_cap`` weight). A run that finished
-  costs at most J_CAP: "three times worse than untuned" is already a run no tuner keeps,
+  costs its J up to J_CAP and J_CAP + ¼ (1 − J_CAP / J) beyond (:func:`saturated_cost`,
+  :data:`SATURATION_SPAN`), so worse runs still rank worse (a search that starts among them
+  keeps a slope: the median training J of uniform random gains is far above 3) while
+  staying below J_CAP + ¼: "three times worse than untuned" is already a run no tuner keeps,
   and the cap bounds what one held-out draw can do to a mean of K draws (at most
   (J_CAP + 1 − J_other)/K; 3/128 ≈ 0.023 against a draw at the untuned J = 1, below the
   seed-to-seed IQR of a tuner's validated J, 0.05–0.2 on the paper plan, docs/findings.md),
@@ -107,6 +110,9 @@ __all__ = [
     "SETTLING_ABSOLUTE_FLOOR_NM",
     "SETTLING_HOLD_S",
     "COST_CAP",
+    "SATURATION_SPAN",
+    "saturated_cost",
+    "is_divergence_cost",
     "DIVERGED_SURVIVAL_CREDIT",
     "diverged_cost",
     "RIPPLE_BASELINE_REL_FLOOR",
@@ -140,6 +146,9 @@ SETTLING_HOLD_S = 0.05
 COST_CAP = 3.0
 #: A diverged run costs J_CAP + 1 − this × the fraction of the episode it survived [-].
 DIVERGED_SURVIVAL_CREDIT = 0.5
+#: A finished run worse than J_CAP costs J_CAP + this × (1 − J_CAP / J) [-]: still ranked, below
+#: J_CAP + this (reached only in rounding), so below every diverged run (≥ J_CAP + 1 − DIVERGED_SURVIVAL_CREDIT).
+SATURATION_SPAN = 0.25
 #: Relative floor of a per-joint baseline ripple A⁰_j, times max_j A⁰_j.
 RIPPLE_BASELINE_REL_FLOOR = 1e-6
 #: Absolute floor of a per-joint baseline ripple A⁰_j [N·m].
@@ -481,6 +490,20 @@ class CostWeights:
         return UNTUNED_COST_DEFAULT
 
 
+def saturated_cost(cost: float, cap: float = COST_CAP) -> float:
+    """A finished run's bounded cost [-]: ``cost`` up to ``cap``, ``cap + SATURATION_SPAN·(1 − cap/cost)``
+    beyond it (increasing, at most cap + SATURATION_SPAN, which a huge J reaches in rounding)."""
+    if cost <= cap:
+        return float(cost)
+    return float(cap + SATURATION_SPAN * (1.0 - cap / cost))
+
+
+def is_divergence_cost(cost: float, cap: float = COST_CAP) -> bool:
+    """True when ``cost`` is what a diverged run costs (≥ cap + 1 − DIVERGED_SURVIVAL_CREDIT),
+    which no finished run reaches (≤ cap + SATURATION_SPAN)."""
+    return cost >= cap + 1.0 - DIVERGED_SURVIVAL_CREDIT
+
+
 def diverged_cost(survived_fraction: float = 0.0, cap: float = COST_CAP) -> float:
     """Cost of a diverged run: ``cap + 1 − DIVERGED_SURVIVAL_CREDIT · s`` [-].
 
@@ -604,8 +627,8 @@ def episode_cost(ripple, settling, tracking, ripple_baseline, settling_baseline,
             raise ValueError(f"never_settled must have {n} entries, got shape {flags.shape}")
         cost += weights.never_settled_penalty * int(flags.sum())
     if not math.isfinite(cost):  # only reachable through overflow of huge finite inputs
-        return float(weights.cap)
-    return float(min(cost, weights.cap))
+        return float(weights.cap + SATURATION_SPAN)
+    return saturated_cost(cost, weights.cap)
 
 
 # ----------------------------------------------------------------------------

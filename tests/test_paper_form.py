@@ -85,13 +85,14 @@ def test_env_default_form_is_unchanged():
 
 @pytest.mark.parametrize("kwargs, needle", [
     ({"pid_form": "paper"}, "pid_form: expected one of 'raw', 'scaled', got 'paper'"),
-    ({"pid_form": None}, "pid_form: expected one of 'raw', 'scaled', got None"),
+    ({"pid_form": ""}, "pid_form: expected one of 'raw', 'scaled', got ''"),
     ({"pid_form": 1}, "pid_form: expected one of 'raw', 'scaled', got 1"),
     ({"pid_form": ["raw"]}, "pid_form: expected one of 'raw', 'scaled'"),
     ({"pid_reference": "demmand"}, "pid_reference: expected one of 'pre', 'demand', got 'demmand'"),
     ({"pid_form": "raw", "pid_reference": "RAW"}, "pid_reference: expected one of 'pre', 'demand'"),
 ])
 def test_env_bad_form_names_the_keyword_and_the_values(kwargs, needle):
+    # (None is no bad value: it means the controller's own form, the default's or a task file's)
     with pytest.raises(ValueError) as caught:
         gym.make(fj_gym.ENV_ID, scenario="short", **kwargs)
     assert needle in str(caught.value)

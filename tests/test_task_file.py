@@ -7,6 +7,7 @@ one or two draws.
 from __future__ import annotations
 
 import dataclasses
+import importlib.metadata
 import json
 import re
 from importlib import resources
@@ -78,6 +79,35 @@ def test_paper_toml_scores_bit_for_bit_like_the_preset(tmp_path):
     assert np.array_equal(our_traj.spring_torque, their_traj.spring_torque)
 
 
+def test_paper_toml_holds_the_default_controller():
+    from fj_gym.control.backstepping import ControllerGains
+
+    assert load_task(PAPER_TOML).controller == ControllerGains()
+    assert set(SCHEMA["controller"]) == {f.name for f in dataclasses.fields(ControllerGains)}
+
+
+def test_the_controller_table_reaches_the_env(tmp_path):
+    path = _write(tmp_path, '[controller]\nb1 = 0.3\nkappa_p = 0.05\npid_reference = "pre"\n')
+    task = load_task(path)
+    assert (task.controller.b1, task.controller.kappa_p, task.controller.pid_reference) == (0.3, 0.05, "pre")
+    assert task.controller.c1 == 8.0 and task.controller.kappa_i == 3.36
+    env = gym.make(fj_gym.ENV_ID, task_file=str(path)).unwrapped
+    assert env.controller_gains == task.controller
+    keyword = gym.make(fj_gym.ENV_ID, task_file=str(path), pid_reference="demand").unwrapped.controller_gains
+    assert (keyword.pid_reference, keyword.b1) == ("demand", 0.3)
+
+
+def test_a_urdf_inside_an_installed_distribution(tmp_path):
+    pytest.importorskip("yourdfpy")
+    try:
+        importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed")
+    task = load_task(Path(str(resources.files("fj_gym") / "tasks" / "ur5.toml")))
+    assert task.scenario.arm_source.urdf.endswith("ur_description/urdf/ur5_robot.urdf")
+    assert Path(task.scenario.arm_source.urdf).is_absolute() and task.name == "ur5-worn"
+
+
 def test_a_file_with_only_a_preset_is_the_paper_task(tmp_path):
     task = load_task(_write(tmp_path, '[arm]\npreset = "paper"\n'))
     assert task.scenario == make_scenario("paper").replace(name="task")
@@ -113,6 +143,14 @@ BAD_FILES = {
     "empty set": ("[train]\nsize = 0\n", "[train] size: must be a positive integer"),
     "impact elsewhere": ('[impact]\nlink = "link3"\n', "[impact] link: only 'tool'"),
     "not TOML": ("x = [1\n", "not valid TOML"),
+    "unknown controller key": ("[controller]\nc4 = 1.0\n", "[controller] c4: unknown key in [controller]; did you mean"),
+    "controller value out of range": ("[controller]\nb1 = 0.0\n", "[controller] b1 must be finite and > 0"),
+    "controller flag as a number": ("[controller]\nadapt = 1\n", "[controller] adapt: expected true or false"),
+    "controller unit as text": ('[controller]\nv_ref = "1 rad/s"\n', "[controller] v_ref: expected a number [rad/s]"),
+    "unknown PID form": ('[controller]\npid_form = "fast"\n', "[controller] pid_form must be one of"),
+    "urdf of a distribution not installed": ('[arm]\nurdf = "no-such-distribution-x:arm.urdf"\n',
+                                             "[arm] urdf: 'no-such-distribution-x:arm.urdf' names the installed "
+                                             "distribution 'no-such-distribution-x', which is not installed"),
 }
 
 

@@ -76,20 +76,22 @@ def _plot_suffixes() -> set:
     return {f".{kind}" for kind in Figure().canvas.get_supported_filetypes()}
 
 
-def _run(scenario, gains, plot_path, weights=None):
-    """(result dict, metrics, trajectory, wall [s]) of the scored run, plus the plot if asked for."""
-    from ..task.episode import evaluate, run_scenario
+def _run(scenario, gains, plot_path, weights=None, controller=None):
+    """(result dict, metrics, trajectory, wall [s]) of the scored run, plus the plot if asked for;
+    controller: the `ControllerGains` (None: the default)."""
+    from ..task.episode import DEFAULT_CONTROLLER_GAINS, evaluate, run_scenario
 
+    controller = controller or DEFAULT_CONTROLLER_GAINS
     started = time.perf_counter()
-    metrics, traj = evaluate(scenario, gains, weights=weights)
+    metrics, traj = evaluate(scenario, gains, controller, weights=weights)
     wall = time.perf_counter() - started
     result = metrics.to_dict()
     result.update({"scenario": scenario.name, "clearance_mm": np.asarray(scenario.clearance_mm).tolist(),
                    "gains": None if gains is None else np.asarray(gains).tolist(),
                    "settling_s": result["settling_s"], "wall_s": wall, "episode_wall_s": traj.wall_s})
     if plot_path:
-        untuned = run_scenario(scenario, None) if gains is not None else traj
-        ideal = run_scenario(scenario.replace(clearance_mm=np.zeros(N_JOINTS)), None)
+        untuned = run_scenario(scenario, None, controller) if gains is not None else traj
+        ideal = run_scenario(scenario.replace(clearance_mm=np.zeros(N_JOINTS)), None, controller)
         _plot(plot_path, scenario, traj if gains is not None else None, untuned, ideal,
               None if gains is None else np.round(gains, 2).tolist())
         result["plot"] = plot_path
@@ -116,7 +118,7 @@ def main(argv=None) -> int:
     parser = OneLineArgumentParser(prog="fj-sim", description="One scored closed-loop run.")
     parser.add_argument("--scenario", help=f"one of {sorted(SCENARIOS)} (default paper)")
     parser.add_argument("--task-file", metavar="TASK.toml",
-                        help="a task file (docs/task-file.md): its arm, scenario and cost weights")
+                        help="a task file (docs/task-file.md): its arm, scenario, cost weights and controller")
     parser.add_argument("--clearance-mm", type=float, default=None, help="clearance in every joint [mm]")
     parser.add_argument("--gains", type=_parse_gains, default=None, help="Kp,Ki,Kd (or 18 per-joint values)")
     parser.add_argument("--no-pid", action="store_true", help="run without the PID torque loop")
@@ -146,7 +148,8 @@ def main(argv=None) -> int:
         output_path(parser, "--plot", args.plot, _plot_suffixes())
     gains = None if args.no_pid else (args.gains if args.gains is not None else np.array(PAPER_GAINS))
     try:
-        result, metrics, traj, wall = _run(scenario, gains, args.plot, None if task is None else task.weights)
+        result, metrics, traj, wall = _run(scenario, gains, args.plot, None if task is None else task.weights,
+                                           None if task is None else task.controller)
     except ValueError as error:  # a configuration the checks above could not see
         parser.error(str(error))
     if args.json:

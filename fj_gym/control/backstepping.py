@@ -153,6 +153,13 @@ class ControllerGains:
         return np.array([coded[name] if name in coded else float(getattr(self, name)) for name in GAIN_LAYOUT])
 
 
+#: Unit of each ControllerGains field ("-": dimensionless, "": not a quantity); task files and
+#: docs/task-file.md state them.
+CONTROLLER_UNITS = {"c1": "1/s", "c2": "1/s", "c3": "V/A", "b1": "rad", "b2": "rad/s", "gamma1": "-",
+                    "gamma2": "-", "sigma1": "-", "sigma2": "-", "rbf_width": "-", "v_ref": "rad/s",
+                    "a_ref": "rad/s²", "filter_tau": "s", "pid_scale": "-", "pid_limit": "N·m", "adapt": "",
+                    "pid_form": "", "pid_reference": "", "kappa_p": "-", "kappa_i": "-", "kappa_d": "-"}
+
 #: Fields of `ControllerGains.array`, in order; the compiled controller reads them by these indices.
 GAIN_LAYOUT = ("c1", "c2", "c3", "b1", "b2", "gamma1", "gamma2", "sigma1", "sigma2", "rbf_width", "v_ref",
                "filter_tau", "pid_scale", "pid_limit", "adapt", "a_ref", "pid_form", "pid_reference",

@@ -123,15 +123,15 @@ class FlexJointClearanceEnv(gym.Env):
     | keyword | default | meaning |
     |---------|---------|---------|
     | `scenario` | `"paper"` | a registered scenario name (`paper`, `short`, `clearance-0` … `clearance-0.5`) or a `Scenario` |
-    | `task_file` | `None` | a TOML task file (docs/task-file.md): its arm, scenario, cost weights, gain box, `per_joint` and the sizes, jitter and ranges of its `train` and `validation` sets replace the defaults; the keywords below still win over it, except `scenario`, which it excludes |
+    | `task_file` | `None` | a TOML task file (docs/task-file.md): its arm, scenario, cost weights, gain box, `per_joint`, controller settings (`[controller]`) and the sizes, jitter and ranges of its `train` and `validation` sets replace the defaults; the keywords below still win over it, except `scenario`, which it excludes |
     | `mode` | `"tuning"` | `"tuning"` or `"scheduling"` |
     | `per_joint` | `False` | 18-D per-joint gains instead of 3-D shared gains |
     | `normalize_actions` | `False` | action space [−1, 1] mapped onto the gain box |
     | `segment_s` | `0.05` | scheduling segment [s], a whole number of control ticks |
     | `weights` | `CostWeights()` | cost weights w_A, w_T and penalties |
     | `render_mode` | `None` | `"rgb_array"` or `"human"` |
-    | `pid_form` | `"scaled"` | the PID's form: `"scaled"` (κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s) or `"raw"` (the paper's κ(Kp e + Ki Σe + Kd Δe)); `ControllerGains.pid_form` |
-    | `pid_reference` | `"demand"` | the PID's torque error: `"demand"` (e = τ_d − τ_s) or `"pre"` (the paper's e = τ_pre − τ_s); `ControllerGains.pid_reference` |
+    | `pid_form` | `None` (`"scaled"`, or the task file's) | the PID's form: `"scaled"` (κ_P Kp e + κ_I Ki T_s Σe + κ_D Kd Δe/T_s) or `"raw"` (the paper's κ(Kp e + Ki Σe + Kd Δe)); `ControllerGains.pid_form` |
+    | `pid_reference` | `None` (`"demand"`, or the task file's) | the PID's torque error: `"demand"` (e = τ_d − τ_s) or `"pre"` (the paper's e = τ_pre − τ_s); `ControllerGains.pid_reference` |
     | `clearance_mm`, `payload_kg`, `impact_time_s`, `impact_peak_N`, `impact_duration_s`, `impact_direction`, `friction_scale`, `randomize` | `None` | default scenario options for every reset; `reset(options=...)` takes the same keys for one reset |
     | `scenario_set` | `None` | `"train"` or `"validation"`: each reset takes a draw of that fixed set around the (optioned) scenario, `reset(options={"draw": k})` picks draw k, otherwise one is drawn from `np_random` (see `fj_gym.task.scenario_sets`); with `randomize`, every draw of the set also takes those fields from their ranges (a fixed sample of the ranges, its baselines cached) |
     | `set_size` | `None` | number of draws of the set (default 8 for train, 128 for validation) |
@@ -188,8 +188,7 @@ class FlexJointClearanceEnv(gym.Env):
                  weights: CostWeights | None = None, render_mode: str | None = None, clearance_mm=None,
                  payload_kg=None, impact_time_s=None, impact_peak_N=None, impact_duration_s=None,
                  impact_direction=None, friction_scale=None, randomize=None, scenario_set=None, set_size=None,
-                 pid_form: str = DEFAULT_CONTROLLER_GAINS.pid_form,
-                 pid_reference: str = DEFAULT_CONTROLLER_GAINS.pid_reference, task_file=None):
+                 pid_form: str | None = None, pid_reference: str | None = None, task_file=None):
         #: the loaded task file (None: the built-in defaults)
         self.task = None if task_file is None else _task(task_file, scenario)
         if self.task is not None:
@@ -197,8 +196,10 @@ class FlexJointClearanceEnv(gym.Env):
             per_joint = self.task.per_joint if per_joint is None else per_joint
         self._base = resolve_scenario("paper" if scenario is None else scenario)
         per_joint = False if per_joint is None else per_joint
-        #: the backstepping controller and its PID loop's form (default `ControllerGains` otherwise)
-        self.controller_gains = controller_gains(pid_form, pid_reference)
+        #: the backstepping controller (the task file's `[controller]`, else the default `ControllerGains`)
+        #: in the PID form and error reference given (None: the controller's own)
+        self.controller_gains = controller_gains(pid_form, pid_reference,
+                                                 DEFAULT_CONTROLLER_GAINS if self.task is None else self.task.controller)
         if scenario_set is not None:
             check_set_name(scenario_set)
         self.scenario_set = scenario_set

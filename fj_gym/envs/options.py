@@ -130,19 +130,23 @@ def check_options(options, scenario: Scenario) -> dict:
     return out
 
 
-def controller_gains(pid_form: str, pid_reference: str) -> ControllerGains:
-    """The env's controller: the default `ControllerGains` with this PID form and error reference.
+def controller_gains(pid_form: str | None, pid_reference: str | None,
+                     base: ControllerGains = DEFAULT_CONTROLLER_GAINS) -> ControllerGains:
+    """The env's controller: `base` (the default `ControllerGains`, or a task file's) with this PID
+    form and error reference (None: base's).
 
     pid_form "scaled" (default) or "raw" (the paper's u = κ(Kp e + Ki Σe + Kd Δe)); pid_reference
     "demand" (default, e = τ_d − τ_s) or "pre" (the paper's e = τ_pre − τ_s). ValueError naming
     the keyword and the allowed values.
     """
+    pid_form = base.pid_form if pid_form is None else pid_form
+    pid_reference = base.pid_reference if pid_reference is None else pid_reference
     for name, value, allowed in (("pid_form", pid_form, PID_FORMS), ("pid_reference", pid_reference, PID_REFERENCES)):
         if not isinstance(value, str) or value not in allowed:
             raise ValueError(f"{name}: expected one of {', '.join(map(repr, allowed))}, got {value!r}")
-    if (pid_form, pid_reference) == (DEFAULT_CONTROLLER_GAINS.pid_form, DEFAULT_CONTROLLER_GAINS.pid_reference):
-        return DEFAULT_CONTROLLER_GAINS
-    return replace(DEFAULT_CONTROLLER_GAINS, pid_form=pid_form, pid_reference=pid_reference)
+    if (pid_form, pid_reference) == (base.pid_form, base.pid_reference):
+        return base
+    return replace(base, pid_form=pid_form, pid_reference=pid_reference)
 
 
 def resolve_scenario(scenario) -> Scenario:

@@ -17,6 +17,7 @@ SI units (documented per key). A relative `urdf` path resolves against the task 
 from __future__ import annotations
 
 import difflib
+import importlib.metadata
 import itertools
 import os
 import tomllib
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import N_JOINTS, PID_HIGH, PID_LOW
+from ..control.backstepping import CONTROLLER_UNITS, ControllerGains
 from .arm_source import OVERRIDABLE, ArmSource
 from .cache import LRUCache
 from .metrics import CostWeights
@@ -54,7 +56,7 @@ def _arm_keys() -> dict:
     scalars = {"approach_speed_floor", "mu_static", "mu_dynamic", "v_static", "v_dynamic", "damping_ratio"}
     keys = {
         "preset": Key("string", "", "an arm preset (`paper`); the default when `urdf` is absent"),
-        "urdf": Key("path", "", "a URDF file (`fj_gym.model.from_urdf`); relative to the task file's folder"),
+        "urdf": Key("path", "", "a URDF file (`fj_gym.model.from_urdf`); relative to the task file's folder, or `<distribution>:<path in it>` of an installed package"),
         "tool_link": Key("string", "", "the URDF link whose origin is the tool point (impact, payload)"),
         "locked_joints": Key("positions", "rad or m", "URDF joints fixed at a position, {name = position}"),
     }
@@ -62,6 +64,16 @@ def _arm_keys() -> dict:
         kind = ("string" if name == "contact_law" else "vector3" if name == "gravity"
                 else "number" if name in scalars else "vector6")
         keys[name] = Key(kind, units[name], "the ArmModel field (default: the paper arm's)", name)
+    return keys
+
+
+def _controller_keys() -> dict:
+    """The ControllerGains fields (bool `adapt`, strings `pid_form` and `pid_reference`, numbers else)."""
+    keys = {}
+    for f in fields(ControllerGains):
+        kind = "bool" if f.type in (bool, "bool") else "string" if f.type in (str, "str") else "number"
+        keys[f.name] = Key(kind, CONTROLLER_UNITS[f.name], "the ControllerGains field (default: the paper arm's)",
+                           f.name)
     return keys
 
 
@@ -101,6 +113,7 @@ SCHEMA = {
         "low": Key("gains", "Kp [-], Ki [1/s], Kd [s]", "lower corner of the gain box, 3 values (or 18)"),
         "high": Key("gains", "Kp [-], Ki [1/s], Kd [s]", "upper corner of the gain box, 3 values (or 18)"),
     },
+    "controller": _controller_keys(),
 }
 _SET_KEYS = {
     "size": Key("int", "", "number of draws of the set"),
@@ -146,6 +159,7 @@ class Task:
     gain_low: np.ndarray
     gain_high: np.ndarray
     sets: dict
+    controller: ControllerGains = ControllerGains()
 
     def gain_box(self, per_joint: bool) -> tuple[np.ndarray, np.ndarray]:
         """(low, high) of the box for 3 shared (per_joint False) or 18 per-joint gains; ValueError
@@ -199,7 +213,7 @@ def _read(path: Path) -> Task:
     per_joint, low, high = _gain_box(values["gains"])
     sets = {name: _task_set(name, values, scenario) for name in SET_NAMES}
     return Task(name=scenario.name, path=str(path), scenario=scenario, weights=weights, per_joint=per_joint,
-                gain_low=low, gain_high=high, sets=sets)
+                gain_low=low, gain_high=high, sets=sets, controller=_controller(values["controller"]))
 
 
 def _suggest(name: str, valid) -> str:
@@ -260,6 +274,19 @@ def _numbers(value, label: str, unit: str, lengths: tuple) -> np.ndarray:
     return np.array([_number(v, label, unit) for v in value])
 
 
+def _resolve_path(value: str, folder: Path, label: str) -> Path:
+    """A file path: `<distribution>:<path inside it>` (e.g. an installed package's URDF, so a task file
+    names it without this machine's site-packages), else relative to the task file's folder."""
+    distribution, sep, inside = value.partition(":")
+    if sep and len(distribution) > 1 and "/" not in distribution and "\\" not in distribution:
+        try:
+            return Path(importlib.metadata.distribution(distribution).locate_file(inside)).resolve()
+        except importlib.metadata.PackageNotFoundError:
+            raise ValueError(f"{label}: {value!r} names the installed distribution {distribution!r}, which is "
+                             f"not installed (pip install {distribution})") from None
+    return (folder / value).resolve()
+
+
 def _checked_value(key: Key, value, label: str, folder: Path):
     """The value of one key, type-checked (not yet range-checked: the target objects do that)."""
     if key.kind == "number":
@@ -276,7 +303,7 @@ def _checked_value(key: Key, value, label: str, folder: Path):
         if not isinstance(value, str) or not value:
             raise ValueError(f"{label}: expected a nonempty string, got {value!r}")
         if key.kind == "path":
-            resolved = (folder / value).resolve()
+            resolved = _resolve_path(value, folder, label)
             if not resolved.is_file():
                 raise ValueError(f"{label}: no such file: {resolved} (a relative path resolves against the "
                                  f"task file's folder)")
@@ -372,6 +399,13 @@ def _weights(cost: dict) -> CostWeights:
     except ValueError as error:
         text = str(error).removeprefix("CostWeights.")
         raise ValueError(f"[cost] {text}") from None
+
+
+def _controller(controller: dict) -> ControllerGains:
+    try:
+        return ControllerGains(**controller)
+    except ValueError as error:
+        raise ValueError(f"[controller] {str(error).removeprefix('ControllerGains.')}") from None
 
 
 def _gain_box(gains: dict) -> tuple[bool, np.ndarray, np.ndarray]:

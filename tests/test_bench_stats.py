@@ -198,3 +198,12 @@ def test_enough_seeds_give_no_power_warning():
     assert "Too few seeds" not in top
     assert by_name(summaries)["good"].verdict == "better"
     assert "| good | **better**, -0.465 [" in top and "| other | worse, 1.03 [" in top  # the overview leads
+
+
+def test_a_task_files_diagram_has_one_valid_file_name():
+    from fj_gym.bench.cd_diagram import file_name
+
+    assert file_name("paper", 100) == "cd_paper_100.png"
+    assert file_name("clearance-0.25", 25) == "cd_clearance-0.25_25.png"
+    assert file_name(plans.TASK_PREFIX + "/home/me/arms/ur5.toml", 25) == "cd_task-ur5_25.png"
+    assert file_name("a b/c", 5) == "cd_a-b-c_5.png"

@@ -9,14 +9,19 @@ critical difference shows how far apart two mean ranks must be for that test.
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 from . import stats
 
 
 def file_name(scenario: str, budget: int) -> str:
-    """The diagram's file name for one table, e.g. ``cd_paper_100.png``."""
-    return f"cd_{scenario}_{budget}.png"
+    """The diagram's file name for one table, e.g. ``cd_paper_100.png``; a task file's problem
+    (``task:/path/to/ur5.toml``) is named by the file's stem (``cd_task-ur5_25.png``), and any other
+    character outside [A-Za-z0-9._-] becomes ``-``, so the name is one valid file name."""
+    kind, colon, path = scenario.partition(":")
+    name = f"{kind}-{Path(path).stem}" if colon and path else scenario
+    return f"cd_{re.sub(r'[^A-Za-z0-9._-]+', '-', name)}_{budget}.png"
 
 
 def plot_critical_difference(comparison: stats.TableComparison, path) -> Path:

@@ -106,6 +106,12 @@ def test_a_urdf_inside_an_installed_distribution(tmp_path):
     task = load_task(Path(str(resources.files("fj_gym") / "tasks" / "ur5.toml")))
     assert task.scenario.arm_source.urdf.endswith("ur_description/urdf/ur5_robot.urdf")
     assert Path(task.scenario.arm_source.urdf).is_absolute() and task.name == "ur5-worn"
+    # the bench's derived-controller UR5 task holds the [controller] table its derivation printed
+    root = Path(__file__).resolve().parents[1]
+    derived = load_task(root / "results" / "bench" / "ur5-derived" / "ur5-derived.toml")
+    report = (root / "results" / "pid_scales" / "ur5-worn.md").read_text()
+    table = report.split("```toml\n", 1)[1].split("```", 1)[0]
+    assert load_task(_write(tmp_path, table)).controller == derived.controller != task.controller
 
 
 def test_a_file_with_only_a_preset_is_the_paper_task(tmp_path):

@@ -386,3 +386,13 @@ def test_a_urdf_task_scores_like_arm_episode_on_the_same_arms(tmp_path):
     nominal = from_urdf(tmp_path / "paper.urdf", clearance_mm=0.0)
     theirs, _ = evaluate_arm(scenario, plant, nominal, PAPER_GAINS)
     assert ours.cost == theirs.cost and np.isfinite(ours.cost)
+
+
+def test_a_task_file_under_the_working_directory_is_named_by_its_relative_path(monkeypatch):
+    """Rows keyed by the problem name stay the same in another checkout (no absolute path)."""
+    from fj_gym.bench import plans
+
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    assert plans.register_task_file("fj_gym/tasks/paper.toml") == "task:fj_gym/tasks/paper.toml"
+    assert plans.register_task_file(root / "fj_gym" / "tasks" / "paper.toml") == "task:fj_gym/tasks/paper.toml"

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -130,7 +131,7 @@ class _ProblemRegistry(dict):
 
 
 PROBLEM_FACTORIES: dict[str, ProblemFactory] = _ProblemRegistry()
-#: problem names of task files: `task:` and the file's absolute path (`register_task_file`)
+#: problem names of task files: `task:` and the file's path (`register_task_file`)
 TASK_PREFIX = "task:"
 
 
@@ -158,12 +159,19 @@ class _EnvProblemFactory:
 
 
 def register_task_file(path) -> str:
-    """Register the task file's problem as `task:<absolute path>` and return that name; ValueError
-    (one line naming the file and the key) for a bad file."""
+    """Register the task file's problem as `task:<path>` and return that name; ValueError (one line
+    naming the file and the key) for a bad file. The path is relative to the working directory
+    when the file lies under it (`fj_gym/tasks/ur5.toml`), so rows keyed by it stay the same in
+    another checkout; absolute otherwise. Pool workers share the parent's working directory."""
     from ..task.task_file import load_task
 
     task = load_task(path)
-    name = TASK_PREFIX + task.path
+    absolute = Path(task.path).resolve()
+    try:
+        shown = absolute.relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        shown = str(absolute)
+    name = TASK_PREFIX + shown
     gains = f"{18 if task.per_joint else 3}-D gains"
     register_problem_factory(name, _EnvProblemFactory(None, task.per_joint, task.path),
                              f"the task file {task.path} ({task.scenario.arm_source.label()}); {gains}")

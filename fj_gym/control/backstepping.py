@@ -295,7 +295,7 @@ def controller_step(nominal, gains, pid_gains, state, dt, q, qd, current, tau_s,
     tau_f, kappa, u_max, adapt = gains[GAIN_FILTER_TAU], gains[GAIN_PID_SCALE], gains[GAIN_PID_LIMIT], gains[GAIN_ADAPT]
     scaled_form, reference_demand = gains[GAIN_PID_FORM] > 0.5, gains[GAIN_PID_REFERENCE] > 0.5
     kappa_p, kappa_i, kappa_d = gains[GAIN_KAPPA_P], gains[GAIN_KAPPA_I], gains[GAIN_KAPPA_D]
-    # Per-joint vectors live in the rows of one scratch array: a tick allocates four arrays, not
+    # Per-joint vectors live in the rows of one scratch array: a tick allocates six arrays, not
     # about thirty temporaries (each array expression made one), with the same arithmetic.
     rows = np.empty((N_SCRATCH_ROWS, 6))
     z1, z2, a1_dot, inner = rows[ROW_Z1], rows[ROW_Z2], rows[ROW_A1_DOT], rows[ROW_INNER]

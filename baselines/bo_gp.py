@@ -74,6 +74,9 @@ from .optional import require
 
 #: cost_transform choices: how a cost enters the GP (see "Settings and why")
 COST_TRANSFORMS = ("bilog", "none")
+#: Sobol points tried in place of one repeated proposal before the box counts as exhausted (a box
+#: of a few floats, all told, has no new point, and the search would otherwise loop for ever).
+MAX_REPEAT_REDRAWS = 64
 
 
 def initial_design_size(dim: int, budget: int | None) -> int:
@@ -126,6 +129,7 @@ class GaussianProcessBO(AskTellTuner):
         self._initial_left = self.n_initial
         self._recommended: tuple[int, np.ndarray] | None = None  # (points told, point) cache
         self.fallback_batches = 0
+        self._exhausted = False  # no new point found in MAX_REPEAT_REDRAWS tries (see _without_repeats)
 
     # ------------------------------------------------------------------ ask/tell
     def _ask(self) -> np.ndarray:
@@ -215,15 +219,22 @@ class GaussianProcessBO(AskTellTuner):
         return self._without_repeats(unit)
 
     def _without_repeats(self, unit: np.ndarray) -> np.ndarray:
-        """Replace each proposal that repeats a told point or an earlier row by the next Sobol point."""
+        """Replace each proposal that repeats a told point or an earlier row by the next Sobol point;
+        after MAX_REPEAT_REDRAWS repeats in a row the row is kept and the tuner stops (`_stop`)."""
         seen = set(self._told_points)
         unit = np.clip(unit, 0.0, 1.0)
         for row, key in enumerate(point_keys(self._to_box(unit))):
-            while key in seen:
+            tries = 0
+            while key in seen and tries < MAX_REPEAT_REDRAWS:
                 unit[row] = self._sobol_points(1)[0]
                 key = point_keys(self._to_box(unit[row:row + 1]))[0]
+                tries += 1
+            self._exhausted = self._exhausted or key in seen
             seen.add(key)
         return unit
+
+    def _stop(self) -> dict:
+        return {"no_new_point": MAX_REPEAT_REDRAWS} if self._exhausted else {}
 
     def _lowest_posterior_mean_point(self) -> np.ndarray:
         """The told point (box units) whose posterior mean cost is lowest; the best observed if the fit fails."""

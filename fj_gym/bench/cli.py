@@ -47,7 +47,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--tuners", help="comma-separated tuner names (replaces the plan's)")
     run.add_argument("--scenarios", help="comma-separated scenario names (replaces the plan's)")
     run.add_argument("--task-file", metavar="TASK.toml", help="a task file (docs/task-file.md): its problem replaces "
-                     "the plan's scenarios (or joins --scenarios), named task:<its path> (relative to the working directory when under it)")
+                     "the plan's scenarios (or joins --scenarios), named task:<its path> (relative to the "
+                     "working directory when under it)")
     run.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1), help="parallel cells")
     run.add_argument("--out", help="result folder (default ./fj-bench-results/PLAN; a rerun resumes it)")
     run.add_argument("--executor", choices=("process", "dask"), default="process")

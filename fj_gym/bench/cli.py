@@ -169,10 +169,10 @@ def command_run(args) -> int:
     out = _writable_folder(Path(args.out) if args.out else Path("fj-bench-results") / plan.name)
     known_tuners = plans.available_tuners()  # imports every tuner library: after the cheap checks
     skipped = plans.skipped_tuners()
-    for name in (args.tuners or "").split(","):
-        if name.strip() in skipped:
-            raise UsageError(f"--tuners: {name.strip()} needs {', '.join(skipped[name.strip()])}; {STRONG_HINT}")
-    tuners = _names(args.tuners, known_tuners, "tuners") if args.tuners else None
+    tuners = _names(args.tuners, [*known_tuners, *skipped], "tuners") if args.tuners else None
+    for name in tuners or ():
+        if name in skipped:
+            raise UsageError(f"--tuners: {name} needs {', '.join(skipped[name])}; {STRONG_HINT}")
     if tuners is None and plan.tuners is None and skipped:
         print(f"fj-bench: not running {', '.join(skipped)} (not installed; {STRONG_HINT})", file=sys.stderr)
     if tuners is None:

@@ -321,8 +321,8 @@ def available_tuners() -> list:
     (`skipped_tuners`): a plan of "every tuner" runs what this install can run."""
     import optimizers
 
-    load_plugins()
-    return [name for name in optimizers.available() if not optimizers.registry.missing_packages(name)]
+    skipped = skipped_tuners()
+    return [name for name in optimizers.available() if name not in skipped]
 
 
 def skipped_tuners() -> dict:

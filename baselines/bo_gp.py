@@ -65,6 +65,7 @@ import warnings
 
 import numpy as np
 
+from optimizers.budget import budget_free_from
 from optimizers.checks import one_of, positive_int
 from optimizers.interfaces import AskTellTuner
 from optimizers.points import point_keys
@@ -107,6 +108,11 @@ class GaussianProcessBO(AskTellTuner):
     """
 
     requires = ("botorch",)  # the `strong` extra; plans of "every tuner" skip it without
+
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """From the budget at which the initial design is its full 2 d + 1 points (``initial_design_size``)."""
+        return budget_free_from(2 * dim + 1)
 
     def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, n_initial: int | None = None,
                  num_restarts: int = 4, raw_samples: int = 128, mc_samples: int = 128,

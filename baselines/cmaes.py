@@ -35,7 +35,7 @@ import math
 
 import numpy as np
 
-from optimizers.budget import budget_size
+from optimizers.budget import budget_free_from, budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_float, positive_int
@@ -59,6 +59,11 @@ class CMAES(AskTellTuner):
     options : dict or None
         Extra pycma options (merged over the ones above).
     """
+
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """From the budget at which the budget rule leaves pycma's default population alone."""
+        return budget_free_from(4 + int(math.floor(3.0 * math.log(max(2, dim)))))
 
     def __init__(self, bounds, seed, budget=None, *, sigma0: float = 0.25, popsize: int | None = None,
                  restarts: bool = True, options: dict | None = None):

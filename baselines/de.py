@@ -32,7 +32,7 @@ import inspect
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from optimizers.budget import budget_size
+from optimizers.budget import budget_free_from, budget_size
 from optimizers.registry import register
 from optimizers.checks import float_in, one_of, positive_int
 
@@ -64,6 +64,11 @@ def _mutation(mutation):
 class DifferentialEvolution(RestartingScipyTuner):
     """scipy DE (defaults: best1bin, F in [0.5, 1), CR 0.7, 15 d members, fewer at a small budget), one
     generation per ask()."""
+
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """From the budget at which the budget rule leaves scipy's 15 d members alone."""
+        return budget_free_from(15, dim)
 
     def __init__(self, bounds, seed, budget=None, *, strategy: str = "best1bin", popsize: int | None = None,
                  mutation=(0.5, 1.0), recombination: float = 0.7, tol: float = 0.01,

@@ -38,6 +38,11 @@ from .scipy_tuner import RestartingScipyTuner
 class NelderMead(RestartingScipyTuner):
     """scipy Nelder-Mead in the box, restarted from random points until the budget is spent."""
 
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """Any budget: the simplex and its restarts never look at the budget, which only stops them."""
+        return 1
+
     def __init__(self, bounds, seed, budget=None, *, initial_step: float = 0.1, xatol: float = 1e-4,
                  fatol: float = 1e-4, adaptive: bool = False, restarts: bool = True):
         self.initial_step = positive_float("initial_step", initial_step)

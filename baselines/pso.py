@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from optimizers.budget import budget_size
+from optimizers.budget import budget_free_from, budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_float, positive_int
@@ -46,6 +46,11 @@ class ParticleSwarm(AskTellTuner):
     max_velocity : float
         Velocity clamp as a fraction of the box width per coordinate (1.0).
     """
+
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """From the budget at which the budget rule leaves SPSO-2007's swarm size alone."""
+        return budget_free_from(10 + int(math.floor(2.0 * math.sqrt(dim))))
 
     def __init__(
         self,

@@ -19,6 +19,11 @@ from optimizers.checks import positive_int
 class RandomSearch(AskTellTuner):
     """Independent points, uniform in the box, ``batch_size`` per ask."""
 
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """Any budget: it only stops at the budget (batches are cut there)."""
+        return 1
+
     def __init__(self, bounds, seed, budget=None, *, batch_size: int = 10):
         super().__init__(bounds, seed, budget)
         self.batch_size = positive_int("batch_size", batch_size)

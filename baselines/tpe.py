@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from optimizers.budget import budget_size
+from optimizers.budget import budget_free_from, budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
 from optimizers.checks import positive_int
@@ -37,6 +37,11 @@ from .optional import require
 @register("tpe")
 class TreeParzen(AskTellTuner):
     """optuna TPE through ask/tell; ``batch_size`` trials per ask()."""
+
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """From the budget at which the budget rule leaves optuna's 10 start-up trials alone."""
+        return budget_free_from(10)
 
     def __init__(self, bounds, seed, budget=None, *, batch_size: int = 1, n_startup_trials: int | None = None,
                  multivariate: bool = False):

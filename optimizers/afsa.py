@@ -133,6 +133,11 @@ class ArtificialFishSwarm(AskTellTuner):
         Stop after this many generations in a row that ask for no new point (see "Running dry").
     """
 
+    @classmethod
+    def anytime_from(cls, dim: int) -> int:
+        """Any budget: the paper's school and behaviours are fixed; the budget only cuts the last generation."""
+        return 1
+
     def __init__(
         self,
         bounds,

@@ -156,6 +156,11 @@ class AdaptiveFishSwarm(ArtificialFishSwarm):
         Stop after this many generations in a row without a new point to ask.
     """
 
+    @classmethod
+    def anytime_from(cls, dim: int) -> None:
+        """None: the budget is the horizon of the visual and step shrink, and sizes the school."""
+        return None
+
     def __init__(
         self,
         bounds,

@@ -86,6 +86,15 @@ class AskTellTuner(ABC):
         self._worst_finite_cost: float | None = None
         self._truncated_at: int | None = None
 
+    @classmethod
+    def anytime_from(cls, dim: int) -> int | None:
+        """The smallest budget from which this tuner's moves no longer depend on the budget, with
+        its default settings on a ``dim``-D box: a run at any larger budget then begins with the
+        very points of a run at this one (so one long run answers every such budget; tested for
+        every registered tuner). None: the budget sets a horizon (a schedule, a population, an
+        algorithm choice) at every budget. The base class says None, the safe answer."""
+        return None
+
     # ----------------------------------------------------------------- public
     def ask(self) -> np.ndarray:
         """Return the next batch of candidates, shape (n, d), inside the box."""

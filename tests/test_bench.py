@@ -242,10 +242,14 @@ def test_report_tolerates_a_diverged_median_run(pool_runs, tmp_path):
 
 
 def test_built_in_plans_fit_their_time_limits():
-    """The issue's limits, from the measured per-evaluation and per-draw wall times in plans.py."""
+    """The README's main job within its stated time; the paper plan as issue 29 asks (15 seeds, at least 4
+    budgets up to at least 200: a plan of many sessions, resumed, so its estimate is only finite)."""
     assert plans.estimated_wall_s(plans.PLANS["quick"]) <= 10 * 60
-    assert plans.estimated_wall_s(plans.PLANS["paper"]) <= 3 * 3600
-    assert len(plans.PLANS["paper"].seeds) >= 15
+    paper = plans.PLANS["paper"]
+    assert 0 < plans.estimated_wall_s(paper) < float("inf")
+    assert len(paper.seeds) >= 15 and len(paper.budgets) >= 4 and max(paper.budgets) >= 200
+    per_joint = plans.PLANS["per-joint"]
+    assert len(per_joint.seeds) >= 10 and max(per_joint.budgets) >= 200
     assert plans.estimated_wall_s(plans.PLANS["toy"]) is None
     quick = runner.plan_cells(plans.PLANS["quick"], tuners=["random"])
     assert {c.validation_size for c in quick} == {32}

@@ -42,8 +42,9 @@ from ..constants import PAPER_GAINS, SWEEP_CLEARANCES_MM
 from ..task.scenario import DESCRIPTIONS, sweep_scenario_name
 
 
-#: evaluations at which the incumbent is validated for anytime curves (as far as the budget goes)
-CHECKPOINTS = (25, 50, 100, 300, 1000)
+#: evaluations at which a single-budget plan validates the incumbent for its anytime curves (as far as
+#: the budget goes); a plan of several budgets validates each run at the budgets it reports (`tuner_runs`)
+CHECKPOINTS = (25, 50, 100, 200, 400, 1000)
 #: environment variable: comma-separated modules imported by every process before a plan
 #: runs, on Dask workers too: extra tuners (``@optimizers.register``, loaded through
 #: ``optimizers.registry.load_modules``, as the entry points are) or problem factories
@@ -81,6 +82,43 @@ def min_budget(tuner: str, dim: int) -> int:
     return int(MIN_GENERATIONS * smallest(dim) * EVALUATIONS_PER_MEMBER.get(tuner, 1))
 
 
+def anytime_from(tuner: str, dim: int) -> int | None:
+    """The budget from which ``tuner``'s moves no longer depend on its budget on a ``dim``-D problem
+    (`optimizers.interfaces.AskTellTuner.anytime_from`); None for a horizon tuner or one that does not say."""
+    from optimizers.registry import _TUNERS  # the registered factory, for its declaration
+
+    declared = getattr(_TUNERS.get(tuner), "anytime_from", None)
+    return declared(dim) if callable(declared) else None
+
+
+@dataclass(frozen=True)
+class TunerRun:
+    """One tuner run of a plan: it spends ``budget`` and gives a row at each of ``reported`` (its
+    incumbent after that many evaluations, validated), validating at ``checkpoints``."""
+
+    budget: int
+    reported: tuple
+    checkpoints: tuple
+
+
+def tuner_runs(budgets, tuner: str, dim: int) -> list:
+    """The runs that answer ``budgets`` (those a plan lists ``tuner`` at) for ``tuner`` on a ``dim``-D problem.
+
+    One budget: one run, validated at `checkpoints` (its anytime curve). Several: a budget below
+    the tuner's `anytime_from` gets a run of its own (the budget sets the tuner's horizon there);
+    the budgets from it on share one anytime run to the largest of them, whose incumbent at each
+    is that budget's row, the same bits a run of its own would give (tests/test_bench_anytime.py).
+    Each run of a several-budget plan is validated at the budgets it reports only."""
+    budgets = sorted({int(b) for b in budgets})
+    if len(budgets) == 1:
+        return [TunerRun(budgets[0], (budgets[0],), tuple(checkpoints(budgets[0])))]
+    free = anytime_from(tuner, dim)
+    horizon = [b for b in budgets if free is None or b < free]
+    anytime = tuple(b for b in budgets if free is not None and b >= free)
+    runs = [TunerRun(b, (b,), (b,)) for b in horizon]
+    return runs + ([TunerRun(anytime[-1], anytime, anytime)] if anytime else [])
+
+
 def scenario_dim(scenario: str) -> int:
     """The gains' dimension of a registered problem factory (3 shared, 18 per joint)."""
     factory = PROBLEM_FACTORIES[scenario].make_problem
@@ -94,9 +132,17 @@ def unlisted(plan: "Plan", scenarios=None, budgets=None) -> list:
     if plan.tuners is not None:
         return []
     scenarios = plan.scenarios if scenarios is None else scenarios
-    budgets = plan.budgets if budgets is None else budgets
-    return [(tuner, scenario, int(budget)) for scenario in scenarios for budget in budgets
-            for tuner in plan.tuner_names() if budget < min_budget(tuner, scenario_dim(scenario))]
+    return [(tuner, scenario, int(budget)) for scenario in scenarios for tuner in plan.tuner_names()
+            for budget in (plan.budgets_of(tuner) if budgets is None else budgets)
+            if budget < min_budget(tuner, scenario_dim(scenario))]
+
+
+def listed_budgets(plan: "Plan", tuner: str, scenario: str, budgets=None) -> list:
+    """The budgets at which ``plan`` runs ``tuner`` on ``scenario`` (``budgets`` replaces the plan's):
+    the plan's, or the tuner's own (`Plan.tuner_budgets`), less those `unlisted`."""
+    budgets = plan.budgets_of(tuner) if budgets is None else budgets
+    left_out = {b for t, s, b in unlisted(plan, [scenario], budgets) if t == tuner and s == scenario}
+    return sorted({int(b) for b in budgets} - left_out)
 
 
 #: wall of one charged evaluation of an env scenario (8 training episodes) and of one held-out draw,
@@ -243,7 +289,8 @@ class Plan:
 
     ``tuners`` None means every registered tuner at run time (the entry points and the
     plugins). ``tuner_settings`` maps a tuner
-    name to constructor settings. ``validation_size`` is the number of held-out
+    name to constructor settings; ``tuner_budgets`` a tuner name to the budgets it runs at instead
+    of ``budgets`` (the paper-settings AFSA, which swims from 250 only). ``validation_size`` is the number of held-out
     draws that score every cell (None: the scenario's default, 128 for the env
     scenarios); a smaller set is a prefix of the full one, so its scores are the
     same estimator with a larger SE.
@@ -258,9 +305,14 @@ class Plan:
     tuner_settings: dict = field(default_factory=dict)
     references: tuple = tuple(REFERENCES)
     validation_size: int | None = None
+    tuner_budgets: dict = field(default_factory=dict)
 
     def tuner_names(self) -> list:
         return list(self.tuners) if self.tuners is not None else available_tuners()
+
+    def budgets_of(self, tuner: str) -> tuple:
+        """The budgets the plan runs ``tuner`` at, before `unlisted` leaves any out."""
+        return tuple(self.tuner_budgets.get(tuner, self.budgets))
 
 
 PLANS: dict[str, Plan] = {}
@@ -281,9 +333,11 @@ register_plan(Plan(
     scenarios=("paper",), seeds=tuple(range(3)), budgets=(10,), validation_size=32))
 register_plan(Plan(
     "paper",
-    "Every tuner on `paper`, 15 seeds, budget 25, one validated point per cell (scored on the full "
-    "held-out set; within the 3-hour limit here).",
-    scenarios=("paper",), seeds=tuple(range(15)), budgets=(25,)))
+    "Every tuner on `paper`, 15 seeds, budgets 25, 50, 100 and 200 (the paper-settings `afsa`, which swims "
+    "from 250, at 400), scored on the full held-out set: one anytime run per tuner and seed for the budgets "
+    "from its `anytime_from` on, a run of its own below.",
+    scenarios=("paper",), seeds=tuple(range(15)), budgets=(25, 50, 100, 200),
+    tuner_budgets={"afsa": (2 * 200,)}))
 register_plan(Plan(
     "clearance-sweep",
     f"Every tuner at {', '.join(f'{c:g}' for c in SWEEP_CLEARANCES_MM[:-1])} and {SWEEP_CLEARANCES_MM[-1]:g} mm "
@@ -291,8 +345,9 @@ register_plan(Plan(
     scenarios=tuple(sweep_scenario_name(c) for c in SWEEP_CLEARANCES_MM), seeds=tuple(range(5)), budgets=(25,)))
 register_plan(Plan(
     "per-joint",
-    "Every tuner on 18-D per-joint gains (`paper-per-joint`), 5 seeds, budget 100 (checkpoints 25, 50, 100).",
-    scenarios=("paper-per-joint",), seeds=tuple(range(5)), budgets=(100,)))
+    "Every tuner on 18-D per-joint gains (`paper-per-joint`), 10 seeds, budgets 25, 50, 100 and 200 "
+    "(as in `paper`: anytime runs where the tuner allows).",
+    scenarios=("paper-per-joint",), seeds=tuple(range(10)), budgets=(25, 50, 100, 200)))
 register_plan(Plan(
     "budgets",
     "Every tuner on `paper` at budgets 50, 100, 300 and 1000, 5 seeds: a cluster plan (docs/bench.md).",
@@ -340,15 +395,13 @@ def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     once, so this is an upper bound) and every registered tuner when the plan names none."""
     if any(scenario.startswith("toy") for scenario in plan.scenarios):
         return None
-    n_tuners = len(plan.tuner_names())
     draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
     point_s = draws * VALIDATION_DRAW_WALL_S
-    left_out = unlisted(plan)
     total = 0.0
     for scenario in plan.scenarios:
-        for budget in plan.budgets:
-            listed = n_tuners - sum(s == scenario and b == budget for _, s, b in left_out)
-            total += listed * len(plan.seeds) * (EVALUATION_WALL_S * budget + point_s * len(checkpoints(budget)))
+        for tuner in plan.tuner_names():
+            for run in tuner_runs(listed_budgets(plan, tuner, scenario), tuner, scenario_dim(scenario)):
+                total += len(plan.seeds) * (EVALUATION_WALL_S * run.budget + point_s * len(run.checkpoints))
         total += len(plan.references) * point_s
     return total / workers
 

@@ -4,8 +4,9 @@ The tuner sees the unit box; each point u maps onto the gains box as
 x = low + u (high - low). The adapter also keeps what the harness needs and
 the tuner must not see: the incumbent (best in-sample gains) after every
 charged evaluation, for the anytime checkpoints and the best-so-far trace
-(`improvements`), and the wall time spent inside the wrapped problem, for the
-overhead figure.
+(`improvements`), the wall time spent inside the wrapped problem, for the
+overhead figure, and the wall and CPU clocks at every charged evaluation, for
+the cost of the rows an anytime run gives at its smaller budgets.
 """
 from __future__ import annotations
 
@@ -26,8 +27,9 @@ class UnitBoxProblem:
     the same bookkeeping, for tuners whose settings are defined in gains units.
     """
 
-    def __init__(self, problem, native: bool = False):
+    def __init__(self, problem, native: bool = False, clock=time.process_time):
         self.problem = problem
+        self.clock = clock  # CPU seconds of this process [s]
         self.gains_bounds = np.asarray(problem.bounds, dtype=float)
         self.dim = self.gains_bounds.shape[0]
         self.native = bool(native)
@@ -41,6 +43,7 @@ class UnitBoxProblem:
         self.evaluate_wall_s = 0.0  # wall seconds inside problem.evaluate
         self._incumbents: list[np.ndarray] = []  # [k - 1]: best gains after k charged evaluations
         self._incumbent_costs: list[float] = []
+        self._clocks: list[tuple] = []  # [k - 1]: (wall, CPU, wall inside evaluate) after k charged evaluations [s]
         self._best = BestSoFar()  # in gains units
 
     @property
@@ -75,7 +78,27 @@ class UnitBoxProblem:
             self._best.offer(X[row], cost)
             self._incumbents.append(self._best.x)
             self._incumbent_costs.append(self._best.cost)
+        if len(self._incumbents) > len(self._clocks):
+            # A batch's evaluations finish together: each of them is charged the batch's end.
+            now = (time.perf_counter(), self.clock(), self.evaluate_wall_s)
+            self._clocks += [now] * (len(self._incumbents) - len(self._clocks))
         return costs, infos
+
+    def _clock_after(self, evaluations: int, which: int) -> float:
+        k = min(max(int(evaluations), 1), len(self._clocks)) - 1
+        return self._clocks[k][which]
+
+    def wall_after(self, evaluations: int) -> float:
+        """`time.perf_counter` when the first ``evaluations`` charged evaluations were done [s]."""
+        return self._clock_after(evaluations, 0)
+
+    def cpu_after(self, evaluations: int) -> float:
+        """The CPU clock (``clock``) when the first ``evaluations`` charged evaluations were done [s]."""
+        return self._clock_after(evaluations, 1)
+
+    def evaluate_wall_after(self, evaluations: int) -> float:
+        """Wall seconds inside ``problem.evaluate`` until the first ``evaluations`` were done [s]."""
+        return self._clock_after(evaluations, 2)
 
     @property
     def charged(self) -> int:

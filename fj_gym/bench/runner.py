@@ -1,7 +1,8 @@
 """Cells of a plan, the function that runs one cell, and the executors that run many.
 
-A cell is one (tuner, scenario, seed, budget); `run_cell` is a pure function
-of it (same cell, same row, apart from the wall and CPU seconds:
+A cell is one (tuner, scenario, seed, budget): one tuner run, which gives a row
+at each budget it reports (several for an anytime run: `plans.tuner_runs`);
+`run_cell_rows` is a pure function of it (same cell, same row, apart from the wall and CPU seconds:
 `storage.measures_the_machine`), which is what makes 1 vs N workers and
 process pool vs Dask give the same rows. Executors are
 `concurrent.futures.ProcessPoolExecutor` (default) and `dask.distributed`;
@@ -57,10 +58,29 @@ class Cell:
     settings: dict = field(default_factory=dict)
     plugins: tuple = ()  # modules to import first (extra tuners/scenarios), also on remote workers
     validation_size: int | None = None  # held-out draws that score the cell (None: the scenario's default)
+    reported_budgets: tuple = ()  # budgets it gives a row at (ascending, the last = budget); () = (budget,)
+    checkpoints: tuple = ()  # evaluations at which its incumbent is validated; () = plans.checkpoints(budget)
 
     @property
     def key(self) -> tuple:
         return cell_key(asdict(self))
+
+    @property
+    def reports(self) -> tuple:
+        return tuple(self.reported_budgets) or (self.budget,)
+
+    @property
+    def marks(self) -> tuple:
+        """Evaluations at which a tuner cell validates its incumbent: its checkpoints and reported budgets."""
+        if self.kind != "tuner":
+            return ()
+        marks = tuple(self.checkpoints) or tuple(plans.checkpoints(self.budget))
+        return tuple(sorted(set(marks) | set(self.reports)))
+
+    @property
+    def row_keys(self) -> list:
+        """The keys of the rows this cell gives (one per reported budget)."""
+        return [cell_key({**asdict(self), "budget": budget}) for budget in self.reports]
 
 
 @dataclass(frozen=True)
@@ -97,23 +117,30 @@ def provenance() -> Provenance:
 # -------------------------------------------------------------------- cells
 def plan_cells(plan: plans.Plan, *, tuners=None, scenarios=None, seeds=None, budgets=None,
                plugins: tuple = ()) -> list[Cell]:
-    """Every cell of ``plan`` (overrides replace the plan's lists), references first.
+    """Every cell of ``plan`` (overrides replace the plan's lists), references first, then seed by seed
+    (a plan stopped part way has whole seeds).
 
     Reference cells are one per scenario (at the first seed): the held-out set
     does not depend on the seed, so the same score goes into every table. A plan of every
     registered tuner leaves out a tuner at a budget below its `plans.min_budget` (`plans.unlisted`).
+    A tuner's budgets become runs by `plans.tuner_runs`: one anytime run for the budgets from its
+    `anytime_from` on, a run of its own for each budget below.
     """
     scenarios = list(scenarios) if scenarios is not None else list(plan.scenarios)
     seeds = list(seeds) if seeds is not None else list(plan.seeds)
-    budgets = list(budgets) if budgets is not None else list(plan.budgets)
-    left_out = set() if tuners is not None else set(plans.unlisted(plan, scenarios, budgets))
-    tuners = list(tuners) if tuners is not None else plan.tuner_names()
+    named = tuners is not None
+    tuners = list(tuners) if named else plan.tuner_names()
     cells = [Cell(plan.name, "reference", name, scenario, seeds[0], 0, {}, plugins, plan.validation_size)
              for scenario in scenarios for name in plan.references]
-    cells += [Cell(plan.name, "tuner", tuner, scenario, int(seed), int(budget),
-                   dict(plan.tuner_settings.get(tuner, {})), plugins, plan.validation_size)
-              for scenario in scenarios for budget in budgets for tuner in tuners for seed in seeds
-              if (tuner, scenario, int(budget)) not in left_out]
+    for seed in seeds:
+        for scenario in scenarios:
+            for tuner in tuners:
+                listed = (sorted({int(b) for b in (budgets if budgets is not None else plan.budgets_of(tuner))})
+                          if named else plans.listed_budgets(plan, tuner, scenario, budgets))
+                cells += [Cell(plan.name, "tuner", tuner, scenario, int(seed), run.budget,
+                               dict(plan.tuner_settings.get(tuner, {})), plugins, plan.validation_size,
+                               run.reported, run.checkpoints)
+                          for run in plans.tuner_runs(listed, tuner, plans.scenario_dim(scenario))]
     return cells
 
 
@@ -132,16 +159,26 @@ def tuner_settings(name: str, overrides: dict) -> dict:
 
 
 def run_cell(cell: Cell, source: Provenance) -> dict:
-    """Run one cell and return its flat row; any exception becomes the row's ``error``.
+    """Run one cell and return its row at its own budget (`run_cell_rows` gives them all)."""
+    return run_cell_rows(cell, source)[-1]
+
+
+def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
+    """Run one cell and return its flat rows, one per reported budget (ascending); any exception
+    becomes the ``error`` of every one of them.
 
     ``cpu_s`` is measured here, in the process that runs the cell (a pool or Dask worker):
-    see `cpu_seconds` for what it counts.
+    see `cpu_seconds` for what it counts. A row at a budget below the run's own (``anytime_run``
+    names the run's budget) counts the run's seconds until that budget's evaluations were spent,
+    and its own point's share of the validation.
     """
     started = time.perf_counter()
     cpu_started = cpu_seconds()
     row = {"plan": cell.plan, "kind": cell.kind, "tuner": cell.tuner, "scenario": cell.scenario,
-           "seed": cell.seed, "budget": cell.budget, "error": None}
+           "seed": cell.seed, "budget": cell.budget, "error": None,
+           "anytime_run": cell.budget if len(cell.reports) > 1 else None}
     problem = None
+    earlier = []
     try:
         plans.load_plugins(cell.plugins)
         sizes = {} if cell.validation_size is None else {"validation_size": cell.validation_size}
@@ -151,7 +188,7 @@ def run_cell(cell: Cell, source: Provenance) -> dict:
         if cell.kind == "reference":
             _score_reference(cell, problem, row)
         else:
-            _run_tuner(cell, problem, row)
+            earlier = _run_tuner(cell, problem, row, started, cpu_started)
     except Exception as exc:  # noqa: BLE001 - a failing cell is a row, the plan goes on
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback_tail"] = traceback.format_exc(limit=-3)[-2000:]
@@ -166,7 +203,14 @@ def run_cell(cell: Cell, source: Provenance) -> dict:
     row["cpu_s"] = cpu_seconds() - cpu_started
     row.update({f"version_{name}": value for name, value in source.versions.items()})
     row["git_commit"], row["git_dirty"] = source.git_commit, source.git_dirty
-    return row
+    if row["error"] is not None:  # every reported budget gets the error row: none is lost
+        return [{**row, "budget": budget} for budget in cell.reports]
+    per_evaluation = getattr(problem, "train_size", None)
+    for early in earlier:
+        early["episodes"] = (None if per_evaluation is None
+                             else early["evaluations"] * int(per_evaluation) + early["validation_evaluations"])
+        early.update({key: row[key] for key in row if key.startswith("version_") or key.startswith("git_")})
+    return earlier + [row]
 
 
 def cpu_seconds() -> float:
@@ -232,11 +276,12 @@ def _score_reference(cell: Cell, problem, row: dict) -> None:
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
 
 
-def _run_tuner(cell: Cell, problem, row: dict) -> None:
+def _run_tuner(cell: Cell, problem, row: dict, started: float, cpu_started: float) -> list[dict]:
+    """Run the tuner and fill ``row`` (its budget); return the rows of the smaller reported budgets."""
     import optimizers
 
     native = cell.tuner in plans.NATIVE_COORDINATE_TUNERS
-    unit_problem = UnitBoxProblem(problem, native=native)
+    unit_problem = UnitBoxProblem(problem, native=native, clock=cpu_seconds)
     row.update(dim=int(problem.dim), coordinates="gains" if native else "unit-box")
     tuner = optimizers.make(cell.tuner, bounds=unit_problem.bounds, seed=cell.seed, budget=cell.budget,
                             **cell.settings)
@@ -251,7 +296,7 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
                tuner_wall_s=float(result.wall_s))
     if unit_problem.incumbent_at(unit_problem.charged) is None:
         raise RuntimeError("the tuner evaluated nothing")
-    marks = plans.checkpoints(cell.budget)
+    marks = list(cell.marks)
     incumbents = [unit_problem.incumbent_at(mark) for mark in marks]
     # Points the tuner reports beside its incumbent (an RL tuner's final policy) are scored alike.
     reported = {name: unit_problem.to_gains(point)[0] for name, point in sorted(tuner.reported_points().items())}
@@ -262,9 +307,10 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
         if distinct.setdefault(point_key(gains), len(points)) == len(points):
             points.append(gains)
     points = np.array(points)
-    started = time.perf_counter()
+    validate_started, validate_cpu_started = time.perf_counter(), cpu_seconds()
     validation = problem.validate(points)
-    row["validate_wall_s"] = time.perf_counter() - started
+    row["validate_wall_s"] = time.perf_counter() - validate_started
+    validate_cpu_s = cpu_seconds() - validate_cpu_started
     final_gains, final_train_cost = incumbents[-1]
     final = distinct[point_key(final_gains)]
     row.update(**_validated_fields(validation, final), train_best_cost=float(final_train_cost),
@@ -285,6 +331,38 @@ def _run_tuner(cell: Cell, problem, row: dict) -> None:
                              "collides with a row field")
         row.update(fields)
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
+    share = len(points)
+    return [_earlier_row(row, budget, unit_problem, validation, distinct, marks, problem,
+                         wall_s=unit_problem.wall_after(budget) - started + row["validate_wall_s"] / share,
+                         cpu_s=unit_problem.cpu_after(budget) - cpu_started + validate_cpu_s / share)
+            for budget in cell.reports[:-1]]
+
+
+def _earlier_row(row: dict, budget: int, unit_problem, validation, distinct, marks, problem, *, wall_s, cpu_s) -> dict:
+    """The row of an anytime run at a reported ``budget`` below its own: the incumbent after that many
+    charged evaluations, its validation, its trace and checkpoints so far. ``stop`` and
+    ``failed_evaluations`` stay the whole run's."""
+    gains, train_cost = unit_problem.incumbent_at(budget)
+    index = distinct[point_key(gains)]
+    kept = [i for i, mark in enumerate(marks) if mark <= budget]
+    early = {key: value for key, value in row.items() if not key.startswith(("version_", "git_"))}
+    for name in row.get("reported_points") or []:  # points reported at the end of the run belong to its row
+        for suffix in ("_gains", "_val_cost", "_val_se"):
+            early.pop(f"{name}{suffix}", None)
+    early.update(budget=int(budget), evaluations=min(int(budget), unit_problem.charged),
+                 **_validated_fields(validation, index), train_best_cost=float(train_cost), best_gains=gains.tolist(),
+                 best_gains_unit=((gains - problem.bounds[:, 0]) / (problem.bounds[:, 1] - problem.bounds[:, 0])).tolist(),
+                 checkpoint_evals=[marks[i] for i in kept],
+                 checkpoint_val_cost=[row["checkpoint_val_cost"][i] for i in kept],
+                 checkpoint_val_se=[row["checkpoint_val_se"][i] for i in kept],
+                 checkpoint_train_cost=[row["checkpoint_train_cost"][i] for i in kept],
+                 improvements=[pair for pair in row["improvements"] if pair[0] <= budget],
+                 evaluate_wall_s=unit_problem.evaluate_wall_after(budget), tuner_wall_s=None,
+                 validate_wall_s=row["validate_wall_s"] / len(distinct), reported_points=[],
+                 wall_s=wall_s, cpu_s=cpu_s)
+    early["validation_evaluations"] = early["val_n_draws"]
+    early["overfit_gap"] = early["val_cost"] - early["train_best_cost"]
+    return early
 
 
 # ---------------------------------------------------------------- executors
@@ -365,7 +443,7 @@ def _process_results(cells, source, workers):
                                initargs=(threads, os.getpid(), death_signal))
     finished = False
     try:
-        futures = {pool.submit(run_cell, cell, source): cell for cell in cells}
+        futures = {pool.submit(run_cell_rows, cell, source): cell for cell in cells}
         for future in as_completed(futures):
             yield futures[future], future
         finished = True
@@ -392,7 +470,7 @@ def connect_dask(address: str | None, workers: int):
 def _dask_results(cells, source, client):
     from dask.distributed import as_completed as dask_as_completed
 
-    futures = {client.submit(run_cell, cell, source, pure=False, key=f"fj-bench-{i}-{cell.tuner}-{cell.seed}"): cell
+    futures = {client.submit(run_cell_rows, cell, source, pure=False, key=f"fj-bench-{i}-{cell.tuner}-{cell.seed}"): cell
                for i, cell in enumerate(cells)}
     try:
         for future in dask_as_completed(list(futures)):
@@ -418,7 +496,7 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
     store = RunStore(out_dir)
     store.repair()
     done = store.finished_keys()
-    todo = [cell for cell in cells if cell.key not in done]
+    todo = [cell for cell in cells if not all(key in done for key in cell.row_keys)]
     best = _best_validated(read_runs(store.path))
     source = provenance()
     summary = RunSummary(cells=len(cells), already_done=len(cells) - len(todo), finished=0, errors=0, lost=[],
@@ -438,16 +516,18 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
         try:
             for cell, future in results:
                 try:
-                    row = future.result()
+                    rows = future.result()
                 except Exception as exc:  # noqa: BLE001 - the worker, not the cell, failed
                     summary.lost.append((cell.key, f"{type(exc).__name__}: {exc}"))
                     bar.update(1)
                     continue
-                store.append(row)
+                for row in rows:
+                    if cell_key(row) not in done:
+                        store.append(row)
+                    if row["kind"] == "tuner" and row.get("val_cost") is not None:
+                        best = row["val_cost"] if best is None else min(best, row["val_cost"])
                 summary.finished += 1
-                summary.errors += row["error"] is not None
-                if row["kind"] == "tuner" and row.get("val_cost") is not None:
-                    best = row["val_cost"] if best is None else min(best, row["val_cost"])
+                summary.errors += rows[-1]["error"] is not None
                 bar.update(1)
                 _show_best(bar, best)
         finally:

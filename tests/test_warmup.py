@@ -33,3 +33,15 @@ def test_a_bench_run_says_so_on_stderr_before_a_cold_compile(monkeypatch, tmp_pa
     calls.clear()
     runner.run_plan(runner.plan_cells(plans.PLANS["toy"], seeds=[0]), tmp_path / "toy", workers=1, progress=True)
     assert not calls  # the analytic toy needs no simulator
+
+
+def test_a_second_checkout_of_the_same_sources_is_cold(monkeypatch, tmp_path):
+    """The cache folder is shared by source hash, but numba keys entries by the source path too."""
+    from fj_gym.sim import closed_loop
+
+    warmup.warm_up()
+    assert warmup.cache_is_warm()
+    elsewhere = tmp_path / "fj_gym" / "sim" / "closed_loop.py"
+    assert warmup.cache_folder(elsewhere) != warmup.cache_folder(closed_loop.__file__)
+    monkeypatch.setattr(closed_loop, "__file__", str(elsewhere))
+    assert not warmup.cache_is_warm()

@@ -24,9 +24,20 @@ def cache_is_warm() -> bool:
 
     if numba.config.DISABLE_JIT:
         return True
-    # numba's own default, beside the source, unless a cache folder is configured
-    folder = Path(numba.config.CACHE_DIR) if numba.config.CACHE_DIR else Path(closed_loop.__file__).parent
-    return folder.is_dir() and any(folder.rglob("closed_loop.advance_loops-*.nbi"))
+    return any(cache_folder(closed_loop.__file__).glob("closed_loop.advance_loops-*.nbi"))
+
+
+def cache_folder(source) -> Path:
+    """Where numba caches the functions of the module file ``source``: beside it (numba's default), or,
+    with a cache folder configured (fj_gym configures one per source hash), in that folder's subfolder
+    for this source *path*: two checkouts of the same sources share the folder but not the subfolder,
+    so the second one compiles cold too."""
+    import numba
+    from numba.core.caching import _CacheLocator
+
+    if not numba.config.CACHE_DIR:
+        return Path(source).parent / "__pycache__"
+    return Path(numba.config.CACHE_DIR) / _CacheLocator.get_suitable_cache_subpath(str(source))
 
 
 def warm_up(announce=None) -> float:

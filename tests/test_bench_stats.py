@@ -223,3 +223,44 @@ def test_a_task_files_diagram_has_one_valid_file_name():
     assert file_name("clearance-0.25", 25) == "cd_clearance-0.25_25.png"
     assert file_name(plans.TASK_PREFIX + "/home/me/arms/ur5.toml", 25) == "cd_task-ur5_25.png"
     assert file_name("a b/c", 5) == "cd_a-b-c_5.png"
+
+
+# ------------------------------------------------------------------ best known and targets
+def test_gap_targets_close_the_stated_fractions_of_the_gap():
+    assert stats.gap_targets(1.0, 0.8) == pytest.approx([0.95, 0.9, 0.85, 0.82])
+
+
+def test_the_ladder_ert_counts_the_smallest_budget_that_reaches():
+    # seed 0 reaches 0.9 at its 50-evaluation row; seed 1 never: it counts its largest budget (100)
+    rows = [row("t", 0, 0.95, budget=25), row("t", 0, 0.85, budget=50), row("t", 0, 0.85, budget=100),
+            row("t", 1, 0.99, budget=25), row("t", 1, 0.97, budget=50), row("t", 1, 0.96, budget=100)]
+    assert stats.ladder_ert(rows, 0.9) == (pytest.approx((50 + 100) / 1), 1, 2)
+    assert stats.ladder_ert(rows, 0.5)[:2] == (math.inf, 0)
+
+
+def test_best_known_is_the_lowest_validated_tuner_row_and_sets_the_table_target(tmp_path):
+    long_run = tmp_path / "long"
+    long_run.mkdir()
+    long_rows = [row("cmaes", 0, 0.8, budget=1000), row("ngopt", 0, 0.82, budget=1000), untuned()]
+    (long_run / RUNS_FILE).write_text("".join(json.dumps(r) + "\n" for r in long_rows))
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    rows = [untuned()] + [row("a", s, 0.88 + 0.001 * s) for s in range(5)] + [row("b", s, 0.95) for s in range(5)]
+    (bench / RUNS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    summaries = by_name(build_report(bench, best_known=long_run))
+    # target = 1 - 0.5 (1 - 0.8) = 0.9: "a" reaches it on every seed, "b" on none
+    assert summaries["a"].success_rate == 1.0 and summaries["b"].success_rate == 0.0
+    assert summaries["a"].score_vs_untuned == pytest.approx((1 - 0.882) / 0.2)
+    text = (bench / "summary.md").read_text()
+    assert "## Targets: toy" in text and "Best known J* = 0.8 ±" in text and "cmaes, seed 0, 1000 evaluations" in text
+    assert f"--best-known {long_run.as_posix()}" in text
+    without = by_name(build_report(bench))
+    assert without["b"].success_rate == 0.0 and "## Targets" not in (bench / "summary.md").read_text()
+
+
+def test_report_cli_names_a_missing_best_known_folder(tmp_path, capsys):
+    from fj_gym.bench.cli import main
+
+    (tmp_path / RUNS_FILE).write_text(json.dumps(untuned()) + "\n")
+    assert main(["report", str(tmp_path), "--best-known", str(tmp_path / "nowhere")]) == 2
+    assert "--best-known" in capsys.readouterr().err

@@ -57,6 +57,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-report", action="store_true", help="do not write the report at the end")
     report = commands.add_parser("report", help="rebuild summary.md/.csv and plots from DIR/runs.jsonl")
     report.add_argument("directory", metavar="DIR")
+    report.add_argument("--best-known", metavar="LONG_DIR", default=None,
+                        help="folder of a documented long run: its lowest validated J per scenario is the best known "
+                             "J of the targets (25/50/75/90%% of the gap from untuned)")
     _add_export_parser(commands)
     paper = commands.add_parser("paper", help="this model beside the paper's figures and tables (results/paper/)")
     paper.add_argument("--out", default=str(Path("results") / "paper"), help="output folder (default results/paper)")
@@ -209,8 +212,10 @@ def command_report(args) -> int:
     directory = Path(args.directory)
     if not (directory / RUNS_FILE).is_file():
         raise UsageError(f"{directory}: no {RUNS_FILE} here")
+    if args.best_known is not None and not (Path(args.best_known) / RUNS_FILE).is_file():
+        raise UsageError(f"--best-known: {args.best_known}: no {RUNS_FILE} here")
     try:
-        build_report(directory)
+        build_report(directory, best_known=args.best_known)
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from None
     diagrams = sorted(path.name for path in directory.glob("cd_*.png"))

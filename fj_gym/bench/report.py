@@ -50,24 +50,71 @@ def group_rows(rows):
             for key, tuners in sorted(groups.items())}
 
 
-def build_report(directory) -> list:
-    """Write every report file into ``directory``; return the summaries (one per table line)."""
+def build_report(directory, best_known=None) -> list:
+    """Write every report file into ``directory``; return the summaries (one per table line).
+
+    ``best_known``: the folder of a documented long run (its runs.jsonl) whose lowest validated cost per
+    scenario is the best known J of the targets (`stats.BestKnown`); None: each table's best stands in."""
     directory = Path(directory)
     rows = read_runs(directory / RUNS_FILE)
     if not rows:
         raise FileNotFoundError(f"no finished runs in {directory / RUNS_FILE}")
+    known = load_best_known(best_known)
     groups = group_rows(rows)
     summaries, comparisons = [], []
     for (scenario, budget), (tuner_rows, reference_rows) in groups.items():
-        summaries += stats.summarize_group(scenario, budget, tuner_rows, reference_rows)
+        summaries += stats.summarize_group(scenario, budget, tuner_rows, reference_rows, known.get(scenario))
         comparisons.append(stats.compare_tuners(scenario, budget, tuner_rows))
     _write_csv(directory / "summary.csv", summaries)
-    (directory / "summary.md").write_text(markdown(summaries, rows, directory, comparisons))
-    _plots(directory, groups)
+    (directory / "summary.md").write_text(markdown(summaries, rows, directory, comparisons, known))
+    _plots(directory, groups, known)
     for comparison in comparisons:
         if len(comparison.tuners) >= 2:
             plot_critical_difference(comparison, directory / cd_file_name(comparison.scenario, comparison.budget))
     return summaries
+
+
+def load_best_known(folder) -> dict:
+    """scenario -> `stats.BestKnown` from the long run in ``folder`` ({} for None)."""
+    if folder is None:
+        return {}
+    path = Path(folder) / RUNS_FILE
+    rows = read_runs(path)
+    if not rows:
+        raise FileNotFoundError(f"--best-known: no finished runs in {path}")
+    return stats.best_known_costs(rows, source=Path(folder).as_posix())
+
+
+def targets_lines(rows, known: dict) -> list:
+    """Per scenario with a best known J: the target ladder and each tuner's ERT to it across budgets."""
+    lines = []
+    for scenario, best in sorted(known.items()):
+        untuned = [r["val_cost"] for r in stats.good_rows(rows)
+                   if r.get("kind") == "reference" and r["tuner"] == stats.UNTUNED and r["scenario"] == scenario]
+        tuners = sorted({r["tuner"] for r in rows if r.get("kind") == "tuner" and r["scenario"] == scenario})
+        if not untuned or not tuners:
+            continue
+        targets = stats.gap_targets(untuned[0], best.cost)
+        lower = [r for r in stats.good_rows(rows) if r.get("kind") == "tuner" and r["scenario"] == scenario
+                 and r["val_cost"] < best.cost]
+        lines += [f"## Targets: {scenario}", "",
+                  f"Best known J* = {_number(best.cost)} ± {_number(best.se, 2)} (SE over draws): {best.tuner}, seed "
+                  f"{best.seed}, {best.budget} evaluations, the lowest validated cost of the long run in "
+                  f"`{best.source}`; untuned {_number(untuned[0])}. Targets close "
+                  + ", ".join(f"{f:.0%} (J ≤ {_number(t)})" for f, t in zip(stats.GAP_FRACTIONS, targets))
+                  + " of the gap. ERT across the plan's budgets (the smallest budget whose row reaches the target; "
+                  "successful seeds / seeds):", ""]
+        if lower:
+            lines += [f"{len(lower)} row(s) of this folder validate below J*: the long run is not the optimum "
+                      f"(lowest {_number(min(r['val_cost'] for r in lower))}).", ""]
+        lines += ["| tuner | " + " | ".join(f"ERT {f:.0%}" for f in stats.GAP_FRACTIONS) + " |",
+                  "|---|" + "---|" * len(targets)]
+        for tuner in tuners:
+            tuner_rows = [r for r in rows if r.get("kind") == "tuner" and r["tuner"] == tuner and r["scenario"] == scenario]
+            entries = [stats.ladder_ert(tuner_rows, target) for target in targets]
+            lines.append(f"| {tuner} | " + " | ".join(f"{_number(e, 3)} ({n}/{m})" for e, n, m in entries) + " |")
+        lines.append("")
+    return lines
 
 
 # ------------------------------------------------------------ what limits the reading
@@ -174,7 +221,7 @@ def _draw_counts(rows) -> str:
     return " or ".join(str(c) for c in counts) + " per gain vector" if counts else "none recorded"
 
 
-def _definitions(rows) -> list:
+def _definitions(rows, known=None) -> list:
     return [
         "Every figure is the **validated cost** J of the final incumbent: the mean J over the held-out scenario "
         f"draws ({_draw_counts(rows)}; the same draws for every tuner and seed), not the tuner's in-sample best. "
@@ -194,10 +241,13 @@ def _definitions(rows) -> list:
         "- *median [IQR] J*: of the row means over seeds; *draw median*: median over seeds of each row's median "
         "over draws; *diverged*: held-out draws that cost the divergence penalty, of all draws of the rows; "
         "*1-draw shift*: the most that leaving one draw out moves a row's mean, against the seed IQR.",
-        "- *gap*: median of validated minus in-sample (training) cost; *success*: fraction of runs within "
-        f"{stats.TARGET_FRACTION:.0%} of the best validated cost of the table; *ERT*: expected evaluations to "
-        "reach it (resolved at checkpoints); *score*: (J_untuned − median) / (J_untuned − best of the table): "
-        "0 = untuned, 1 = best.",
+        "- *gap*: median of validated minus in-sample (training) cost; " + (
+            f"*success*: fraction of runs that close {stats.TABLE_GAP_FRACTION:.0%} of the gap from untuned to the "
+            "best known J*; *ERT*: expected evaluations to reach it (resolved at checkpoints); *score*: "
+            "(J_untuned − median) / (J_untuned − J*), the fraction of the gap closed." if known else
+            f"*success*: fraction of runs within {stats.TARGET_FRACTION:.0%} of the best validated cost of the table "
+            "(no best known J given: `--best-known`); *ERT*: expected evaluations to reach it (resolved at "
+            "checkpoints); *score*: (J_untuned − median) / (J_untuned − best of the table): 0 = untuned, 1 = best."),
         "",
     ]
 
@@ -217,7 +267,7 @@ def _unlisted_lines(rows, scenario, budget) -> list:
             + ", ".join(f"{t} (from {registry.min_budget(t, dim)})" for t in left_out) + ".", ""]
 
 
-def markdown(summaries, rows, directory=None, comparisons=()) -> str:
+def markdown(summaries, rows, directory=None, comparisons=(), known=None) -> str:
     """summary.md: what limits the reading, definitions, then per table "better than untuned?", the
     omnibus and pairwise tests, cost and scores, and the per-joint metrics at the median run."""
     commits = sorted({str(r.get("git_commit"))[:10] for r in rows})
@@ -230,13 +280,16 @@ def markdown(summaries, rows, directory=None, comparisons=()) -> str:
         lines += [f"- ⚠ {warning}"]
     if not provenance:
         lines += [f"- Provenance: every row from commit {commits[0]}, clean tree."]
+    sources = sorted({best.source for best in (known or {}).values()})
+    report_command = f"fj-bench report {folder}" + "".join(f" --best-known {source}" for source in sources)
     lines += ["", single_draw_line(groups), "",
               f"Rebuilt by `fj-bench run {' / '.join(plans)} --out {folder}` (which resumes the rows already in "
-              f"runs.jsonl) or, from the rows alone, `fj-bench report {folder}`.", "",
+              f"runs.jsonl) or, from the rows alone, `{report_command}`.", "",
               f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "
               f"plan(s) {', '.join(plans)}; git commit(s) {', '.join(commits)}.", ""]
     lines += _overview(summaries)
-    lines += _definitions(rows)
+    lines += targets_lines(rows, known or {})
+    lines += _definitions(rows, known)
     by_table = defaultdict(list)
     for summary in summaries:
         by_table[(summary.scenario, summary.budget)].append(summary)
@@ -376,7 +429,7 @@ def _reported_points_table(rows) -> list:
 
 
 # -------------------------------------------------------------------- plots
-def _plots(directory: Path, groups) -> None:
+def _plots(directory: Path, groups, known=None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -392,7 +445,10 @@ def _plots(directory: Path, groups) -> None:
         good = {name: [r for r in rows if r.get("error") is None and r.get("val_cost") is not None]
                 for name, rows in tuner_rows.items()}
         _convergence(figures["convergence"][1][0, column], good, reference_rows, title)
-        _ecdf(figures["ecdf"][1][0, column], good, title)
+        untuned = [r["val_cost"] for r in stats.good_rows(reference_rows.get(stats.UNTUNED, []))]
+        best = (known or {}).get(key[0])
+        _ecdf(figures["ecdf"][1][0, column], good, title,
+              stats.gap_targets(untuned[0], best.cost) if best is not None and untuned else None)
         _gains(figures["gains"][1][0, column], good, reference_rows, title)
     for name, (figure, _) in figures.items():
         figure.tight_layout()
@@ -419,12 +475,16 @@ def _convergence(axis, good, reference_rows, title) -> None:
     axis.legend(fontsize=7)
 
 
-def _ecdf(axis, good, title) -> None:
+def _ecdf(axis, good, title, gap_targets=None) -> None:
+    """COCO-style runtime ECDF: over (run, target) pairs, the fraction reached by each checkpoint. Targets:
+    ``gap_targets`` (the best-known ladder) or, without them, fractions above the table's best."""
     costs = [r["val_cost"] for rows in good.values() for r in rows]
     if not costs:
         return
     best = min(costs)
-    targets = [stats.target_cost(best, fraction) for fraction in stats.ECDF_FRACTIONS]
+    targets = gap_targets or [stats.target_cost(best, fraction) for fraction in stats.ECDF_FRACTIONS]
+    label = (f"targets: {', '.join(f'{f:.0%}' for f in stats.GAP_FRACTIONS)} of the gap to the best known"
+             if gap_targets else f"targets f_best (1 + {', '.join(map(str, stats.ECDF_FRACTIONS))})")
     for name, rows in good.items():
         if not rows:
             continue
@@ -433,7 +493,7 @@ def _ecdf(axis, good, title) -> None:
         fractions = [np.mean([x is not None and x <= m for x in reaches]) for m in marks]
         axis.step(marks, fractions, where="post", marker=".", label=name)
     axis.set(xscale="log", ylim=(0, 1.02), xlabel="charged evaluations", ylabel="fraction of (run, target) reached",
-             title=f"{title}\ntargets f_best (1 + {', '.join(map(str, stats.ECDF_FRACTIONS))})")
+             title=f"{title}\n{label}")
     axis.legend(fontsize=7)
 
 

@@ -34,22 +34,34 @@ Definitions (also printed in summary.md)
 * **Single-draw shift**: max_i |mean of the draws without draw i - mean of all draws|
   = max_i |x_i - mean| / (n - 1), the most one draw moves a row's validated mean;
   compared with the seed-to-seed IQR of the row's tuner and budget.
-* **Target**: within ``TARGET_FRACTION`` (2%) of the best validated cost any
-  tuner reached in the table: f_t = f_best + 0.02 |f_best|.
+* **Best known** (`BestKnown`): the lowest validated cost of a documented long run
+  (``fj-bench report DIR --best-known LONG_DIR``: its rows, their final incumbents
+  validated on the same held-out draws), with that row's SE.
+* **Target**: with a best known J*, the cost that closes ``TABLE_GAP_FRACTION`` (half) of
+  the gap from untuned: f_t = J_untuned - 0.5 (J_untuned - J*); the target ladder
+  (`gap_targets`) closes 25, 50, 75 and 90% of it. Without one, within
+  ``TARGET_FRACTION`` (2%) of the best validated cost any tuner reached in the table:
+  f_t = f_best + 0.02 |f_best| (a weaker reference: it is the table's own best).
 * **Reach**: a run reaches a target at the first checkpoint at which the validated
   cost of its incumbent is <= the target; reach times are resolved at checkpoints only.
 * **Success rate**: the fraction of runs that reach the target.
 * **ERT** (expected running time, Hansen et al., COCO): the evaluations of all
   runs until they reach the target (or, for runs that do not, all their
   evaluations) summed, divided by the number of successful runs; inf if none.
-* **Score vs untuned**: (J_untuned - median) / (J_untuned - f_best): 0 is untuned,
-  1 the best validated cost of the table, below 0 worse than untuned.
+  Across the budgets of a plan (`ladder_ert`), a seed's run reaches a target at the
+  smallest budget whose row reaches it, after that row's evaluations to its checkpoint
+  (an anytime run: the checkpoint; a run of its own: its budget); one that never does
+  counts the largest budget's evaluations.
+* **Score vs untuned**: (J_untuned - median) / (J_untuned - J*), J* the best known (or,
+  without one, the best validated cost of the table): 0 is untuned, 1 the best, below 0
+  worse than untuned: the fraction of the gap closed.
 * **A12** (Vargha-Delaney) vs untuned: P(cost < untuned) + 0.5 P(equal) over seeds
   (over draws for a reference row); 0.5 is no effect, > 0.5 better than untuned.
 """
 from __future__ import annotations
 
 import math
+from collections import defaultdict
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -60,6 +72,10 @@ from ..task.metrics import is_divergence_cost
 
 TARGET_FRACTION = 0.02
 ECDF_FRACTIONS = (0.01, 0.02, 0.05, 0.1, 0.2, 0.5)
+#: the target ladder: these fractions of the gap from untuned to the best known J closed
+GAP_FRACTIONS = (0.25, 0.5, 0.75, 0.9)
+#: the target of a table's success and ERT columns when there is a best known J
+TABLE_GAP_FRACTION = 0.5
 #: The reference row every tuner is tested against: the name plans.REFERENCES scores the zero-gain point under.
 UNTUNED = "no-pid"
 ALPHA = 0.05
@@ -70,6 +86,34 @@ BOOTSTRAP_SEED = 20_060_101  # any fixed seed: only the determinism of the CIs m
 
 def target_cost(best: float, fraction: float = TARGET_FRACTION) -> float:
     return best + fraction * abs(best)
+
+
+@dataclass(frozen=True)
+class BestKnown:
+    """The best known validated J of a scenario: the lowest of a long run's rows (see the docstring)."""
+
+    scenario: str
+    cost: float
+    se: float
+    tuner: str
+    seed: int
+    budget: int
+    source: str  # the folder of the long run
+
+
+def best_known_costs(rows, source: str = "") -> dict:
+    """scenario -> `BestKnown`: the lowest validated cost of the tuner rows of each scenario."""
+    best = {}
+    for row in good_rows(rows):
+        if row.get("kind") == "tuner" and (row["scenario"] not in best or row["val_cost"] < best[row["scenario"]].cost):
+            best[row["scenario"]] = BestKnown(row["scenario"], float(row["val_cost"]), float(row.get("val_se") or math.nan),
+                                              row["tuner"], int(row["seed"]), int(row["budget"]), source)
+    return best
+
+
+def gap_targets(untuned: float, best: float, fractions=GAP_FRACTIONS) -> list:
+    """The costs that close each fraction of the gap from ``untuned`` to ``best``."""
+    return [untuned - fraction * (untuned - best) for fraction in fractions]
 
 
 def quartiles(values) -> tuple:
@@ -124,6 +168,20 @@ def ert(rows, target: float) -> float:
     successes = sum(r is not None for r in reaches)
     spent = sum(r if r is not None else int(row["evaluations"]) for r, row in zip(reaches, rows))
     return spent / successes if successes else math.inf
+
+
+def ladder_ert(rows, target: float) -> tuple:
+    """(ERT, successful seeds, seeds) of one tuner's rows at every budget of a plan (one scenario), to
+    ``target``, on the budget ladder (see the module docstring)."""
+    by_seed = defaultdict(dict)
+    for row in good_rows(rows):
+        by_seed[row["seed"]][int(row["budget"])] = row
+    spent, successes = 0, 0
+    for ladder in by_seed.values():
+        reach = next((r for r in (reach_evaluations(ladder[b], target) for b in sorted(ladder)) if r is not None), None)
+        successes += reach is not None
+        spent += reach if reach is not None else int(ladder[max(ladder)]["evaluations"])
+    return (spent / successes if successes else math.inf), successes, len(by_seed)
 
 
 
@@ -403,17 +461,23 @@ def _summary(scenario, budget, name, kind, rows, untuned_rows, best_known, targe
     )
 
 
-def summarize_group(scenario: str, budget: int, tuner_rows: dict, reference_rows: dict) -> list:
+def summarize_group(scenario: str, budget: int, tuner_rows: dict, reference_rows: dict,
+                    known: BestKnown | None = None) -> list:
     """Summaries of every tuner and reference point of one (scenario, budget) table.
 
     ``tuner_rows`` maps tuner -> its rows (errors included); ``reference_rows``
-    maps reference name -> its rows. The "better than untuned?" p-values of the
+    maps reference name -> its rows; ``known`` the scenario's best known J (None: the
+    table's best stands in). The "better than untuned?" p-values of the
     table are Holm-corrected together and give each line its verdict.
     """
     all_costs = [r["val_cost"] for rows in tuner_rows.values() for r in good_rows(rows)]
-    best_known = min(all_costs) if all_costs else math.nan
-    target = target_cost(best_known) if all_costs else math.nan
     untuned_rows = good_rows(reference_rows.get(UNTUNED, []))
+    if known is not None and untuned_rows:
+        best_known = known.cost
+        target = gap_targets(quartiles([r["val_cost"] for r in untuned_rows])[0], known.cost, (TABLE_GAP_FRACTION,))[0]
+    else:
+        best_known = min(all_costs) if all_costs else math.nan
+        target = target_cost(best_known) if all_costs else math.nan
     summaries = [_summary(scenario, budget, name, kind, rows, untuned_rows, best_known, target)
                  for kind, groups in (("reference", reference_rows), ("tuner", tuner_rows))
                  for name, rows in groups.items()]

@@ -237,12 +237,24 @@ def bootstrap_median_ci(values) -> tuple:
     """Percentile bootstrap CI (``CONFIDENCE``) of the median of the finite ``values``; NaNs under 2 values.
 
     The generator is seeded with ``BOOTSTRAP_SEED`` on every call: the same values give the same bits."""
+    return bootstrap_ci(values, np.median)
+
+
+def iqm(values, axis=None):
+    """Interquartile mean (Agarwal et al. 2021, rliable): the mean of the middle half, 25% trimmed
+    from each end (``scipy.stats.trim_mean``)."""
+    return scipy_stats.trim_mean(np.asarray(values, dtype=float), 0.25, axis=axis)
+
+
+def bootstrap_ci(values, statistic=np.median) -> tuple:
+    """Percentile bootstrap CI (``CONFIDENCE``) of ``statistic(sample, axis=1)`` over the finite
+    ``values`` (resampled with replacement, generator seeded with ``BOOTSTRAP_SEED``); NaNs under 2."""
     values = _finite(values)
     if values.size < 2:
         return math.nan, math.nan
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     picks = rng.integers(0, values.size, size=(BOOTSTRAP_RESAMPLES, values.size))
-    return _percentile_interval(np.median(values[picks], axis=1))
+    return _percentile_interval(statistic(values[picks], axis=1))
 
 
 def bootstrap_median_difference_ci(first, second) -> tuple:

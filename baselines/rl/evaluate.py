@@ -101,8 +101,9 @@ class NormalizedPolicy:
                                   deterministic=deterministic)
 
     @classmethod
-    def load(cls, run_dir, algo: str | None = None, name: str | None = None) -> "NormalizedPolicy":
-        """Load `model.zip` and `vecnormalize.pkl` that `fj-train --out run_dir` saved (CPU)."""
+    def load(cls, run_dir, algo: str | None = None, name: str | None = None, which: str = "final") -> "NormalizedPolicy":
+        """Load `model.zip` and `vecnormalize.pkl` that `fj-train --out run_dir` saved (CPU); ``which="best"``:
+        `best_model.zip` and `best_vecnormalize.pkl`, the learning curve's best point (``keep_best``)."""
         import json
 
         from stable_baselines3.common.vec_env import VecNormalize
@@ -112,8 +113,11 @@ class NormalizedPolicy:
         run_dir = Path(run_dir)
         if algo is None:
             algo = json.loads((run_dir / "summary.json").read_text())["config"]["algo"]
-        model = algorithm_class(algo).load(run_dir / "model.zip", device="cpu")
-        stats_path = run_dir / "vecnormalize.pkl"
+        if which not in ("final", "best"):
+            raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
+        prefix = "best_" if which == "best" else ""
+        model = algorithm_class(algo).load(run_dir / f"{prefix}model.zip", device="cpu")
+        stats_path = run_dir / f"{prefix}vecnormalize.pkl"
         vec_normalize = None
         if stats_path.exists():
             import pickle

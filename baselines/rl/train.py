@@ -138,7 +138,11 @@ class TrainConfig:
     eval_scenarios: env-keyword dicts of the held-out scenarios (each scored on its validation
     draws); empty: the training env's own base scenario (randomize and scenario_set removed).
     eval_draws: validation draws per held-out scenario for the learning curve and the final
-    evaluation (0: no final evaluation).
+    evaluation (0: no final evaluation), from draw ``eval_first_draw`` on (a study that scores on
+    draws 0..n-1 selects on later ones). start_gains: the gains the policy starts at for every
+    observation (`initial_policy.start_at_action`; None: SB3's fresh policy), start_sigma its
+    exploration scale (PPO, SAC). keep_best: save the model of the learning curve's best point
+    (t = 0 included: the start) as best_model.zip (and best_vecnormalize.pkl).
     """
 
     algo: str = "ppo"
@@ -155,6 +159,10 @@ class TrainConfig:
     eval_every: int = 0
     progress: bool = True
     device: str = "cpu"
+    eval_first_draw: int = 0
+    start_gains: tuple | None = None
+    start_sigma: float | None = None
+    keep_best: bool = False
 
 
 #: the env keywords that make the training distribution (replaced together, see resolved_env_kwargs)
@@ -220,7 +228,8 @@ def _callbacks(config: TrainConfig, eval_scenarios: list, out: Path):
             self.bar.close()
 
     class LearningCurveCallback(BaseCallback):
-        """Every `eval_every` timesteps: mean J of the deterministic policy on the first held-out draws."""
+        """At t = 0 and every `eval_every` timesteps: mean J of the deterministic policy on the held-out
+        draws; with `keep_best`, the model of the best point so far is saved."""
 
         def __init__(self):
             super().__init__()
@@ -228,6 +237,11 @@ def _callbacks(config: TrainConfig, eval_scenarios: list, out: Path):
             self.rows: list[dict] = []
             self.first_gains: list[list] = []  # the first applied gains, for reproducibility checks
             self.wall_s = 0.0  # spent scoring the curve's points (inside learn's wall time)
+            self.best: dict | None = None
+
+        def _on_training_start(self) -> None:
+            if config.eval_every:
+                self.record()  # t = 0: where training starts
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -244,10 +258,16 @@ def _callbacks(config: TrainConfig, eval_scenarios: list, out: Path):
             started = time.perf_counter()
             vec_normalize = self.model.get_vec_normalize_env()
             policy = NormalizedPolicy(self.model, vec_normalize, f"{config.algo}-policy")
-            rows = evaluate_predictor(policy, eval_scenarios, seeds=(config.seed,), draws=range(config.eval_draws))
+            draws = range(config.eval_first_draw, config.eval_first_draw + config.eval_draws)
+            rows = evaluate_predictor(policy, eval_scenarios, seeds=(config.seed,), draws=draws)
             costs = np.concatenate([row["val_costs"] for row in rows if row["error"] is None] or [[np.inf]])
             self.rows.append({"timesteps": int(self.num_timesteps), "val_cost": float(costs.mean()),
                               "val_se": float(costs.std(ddof=1) / np.sqrt(costs.size)) if costs.size > 1 else 0.0})
+            if config.keep_best and (self.best is None or self.rows[-1]["val_cost"] < self.best["val_cost"]):
+                self.best = dict(self.rows[-1])
+                self.model.save(out / "best_model.zip")
+                if vec_normalize is not None:
+                    vec_normalize.save(str(out / "best_vecnormalize.pkl"))
             self.logger.record("eval/val_cost", self.rows[-1]["val_cost"])
             with open(out / "learning_curve.csv", "w") as handle:
                 handle.write("timesteps,val_cost,val_se\n")
@@ -275,6 +295,35 @@ def make_training_env(config: TrainConfig, hyperparams: dict, env_kwargs: dict, 
         normalization.setdefault("gamma", hyperparams.get("gamma", 0.99))
         venv = VecNormalize(venv, **normalization)
     return venv
+
+
+def finished_episodes(venv) -> int | None:
+    """Closed-loop episodes the training env finished (its VecMonitor's count); None without one."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    while venv is not None and not isinstance(venv, VecMonitor):
+        venv = getattr(venv, "venv", None)
+    return None if venv is None else int(venv.episode_count)
+
+
+def start_policy(model, config: TrainConfig, env_kwargs: dict) -> None:
+    """Start ``model`` at ``config.start_gains`` (UsageError for gains of the wrong size or outside the
+    training env's box), with exploration ``config.start_sigma``."""
+    import gymnasium as gym
+
+    from .initial_policy import action_for_gains, start_at_action
+
+    env = gym.make(ENV_ID, **dict(env_kwargs, normalize_actions=True)).unwrapped
+    low, high = env.gain_low, env.gain_high
+    env.close()
+    gains = np.asarray(config.start_gains, dtype=float)
+    if gains.shape != low.shape or np.any(gains < low) or np.any(gains > high):
+        raise UsageError(f"start_gains: expected {low.size} gains inside the box [{low.tolist()}, {high.tolist()}], "
+                         f"got {gains.tolist()}")
+    try:
+        start_at_action(model, action_for_gains(gains, low, high), config.start_sigma)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def check_eval_scenarios(eval_scenarios: list) -> None:
@@ -316,6 +365,8 @@ def train(config: TrainConfig) -> dict:
     algorithm = algorithm_class(config.algo)
     model = algorithm(hyperparams.get("policy", "MlpPolicy"), venv, seed=config.seed, device=config.device,
                       verbose=0, **algorithm_kwargs(config.algo, hyperparams, venv.action_space.shape[0]))
+    if config.start_gains is not None:
+        start_policy(model, config, env_kwargs)
     formats = ["csv"]
     try:
         from torch.utils.tensorboard import SummaryWriter  # noqa: F401 - SB3's tensorboard format needs it
@@ -358,6 +409,9 @@ def train(config: TrainConfig) -> dict:
         "train_wall_s": train_wall_s, "learning_curve_wall_s": curve.wall_s,
         "eval_wall_s": time.perf_counter() - started,
         "learning_curve": curve.rows, "first_gains": curve.first_gains, "log_formats": formats,
+        "episodes": finished_episodes(venv),
+        "best_selection_cost": None if curve.best is None else curve.best["val_cost"],
+        "best_timesteps": None if curve.best is None else curve.best["timesteps"],
         "evaluation": [{key: row.get(key) for key in ("tuner", "kind", "scenario", "val_cost", "val_se",
                                                        "val_n_draws", "diverged_fraction", "best_gains", "error")}
                        for row in rows],

@@ -7,6 +7,8 @@ both import it and not each other.
 from __future__ import annotations
 
 ALGORITHMS = ("ppo", "sac", "td3")
+#: those of ALGORITHMS that log once per rollout (SB3 `OnPolicyAlgorithm`), not per episodes
+ON_POLICY_ALGORITHMS = ("ppo",)
 
 
 class UsageError(ValueError):

@@ -31,6 +31,8 @@ from fj_gym.constants import PID_HIGH, PID_LOW
 from fj_gym.task.scenario_sets import set_size
 from fj_gym.tuning.problem import unbatch_info
 
+from .algorithms import ALGORITHMS
+
 #: most episodes simulated in one vector-env call (each holds ~2.5 MB of buffers on `paper`)
 EPISODES_PER_CALL = 64
 
@@ -102,18 +104,24 @@ class NormalizedPolicy:
 
     @classmethod
     def load(cls, run_dir, algo: str | None = None, name: str | None = None) -> "NormalizedPolicy":
-        """Load `model.zip` and `vecnormalize.pkl` that `fj-train --out run_dir` saved (CPU)."""
-        import json
+        """Load a trained policy and its observation statistics (CPU) from either layout:
 
+        * `fj-train --out run_dir`: `model.zip`, `vecnormalize.pkl`, the algorithm from `summary.json`;
+        * an rl-zoo3 run folder (`logs/<algo>/FlexJointClearance-v0_<n>/`): `FlexJointClearance-v0.zip`
+          (the final model), `FlexJointClearance-v0/vecnormalize.pkl`, the algorithm from
+          `FlexJointClearance-v0/args.yml` (`zoo_run_files`).
+
+        algo: "ppo", "sac" or "td3", if the folder does not say.
+        """
         from stable_baselines3.common.vec_env import VecNormalize
 
         from .algorithms import algorithm_class
 
-        run_dir = Path(run_dir)
+        model_path, stats_path, saved_algo = run_files(Path(run_dir))
+        algo = algo or saved_algo
         if algo is None:
-            algo = json.loads((run_dir / "summary.json").read_text())["config"]["algo"]
-        model = algorithm_class(algo).load(run_dir / "model.zip", device="cpu")
-        stats_path = run_dir / "vecnormalize.pkl"
+            raise ValueError(f"run_dir {run_dir}: no summary.json or args.yml names the algorithm; pass algo=")
+        model = algorithm_class(algo).load(model_path, device="cpu")
         vec_normalize = None
         if stats_path.exists():
             import pickle
@@ -124,6 +132,53 @@ class NormalizedPolicy:
                 raise TypeError(f"{stats_path}: expected VecNormalize statistics, got {type(vec_normalize).__name__}")
             vec_normalize.training = False
         return cls(model, vec_normalize, name or f"{algo}-policy")
+
+
+#: what `fj-train --out DIR` writes: the model and the observation statistics
+FJ_TRAIN_MODEL, FJ_TRAIN_STATS = "model.zip", "vecnormalize.pkl"
+
+
+def run_files(run_dir: Path) -> tuple[Path, Path, str | None]:
+    """(model zip, VecNormalize pickle (may be absent), algorithm or None) of an fj-train or rl-zoo3 run folder."""
+    import json
+
+    if (run_dir / FJ_TRAIN_MODEL).is_file():
+        summary = run_dir / "summary.json"
+        algo = json.loads(summary.read_text())["config"]["algo"] if summary.is_file() else None
+        return run_dir / FJ_TRAIN_MODEL, run_dir / FJ_TRAIN_STATS, algo
+    if (run_dir / f"{ENV_ID}.zip").is_file():
+        return zoo_run_files(run_dir)
+    raise FileNotFoundError(f"run_dir {run_dir}: neither an fj-train folder ({FJ_TRAIN_MODEL}) nor an rl-zoo3 "
+                            f"run folder ({ENV_ID}.zip, e.g. logs/ppo/{ENV_ID}_1)")
+
+
+def zoo_run_files(run_dir: Path) -> tuple[Path, Path, str | None]:
+    """rl-zoo3's layout (`ExperimentManager.save_trained_model`): the final model `<env id>.zip` in the
+    run folder, `<env id>/vecnormalize.pkl` and `<env id>/args.yml` (the command line) beside it."""
+    params = run_dir / ENV_ID
+    algo = None
+    args_path = params / "args.yml"
+    if args_path.is_file():
+        algo = _read_zoo_args(args_path).get("algo")
+    elif run_dir.parent.name in ALGORITHMS:  # logs/<algo>/<env id>_<n>
+        algo = run_dir.parent.name
+    return run_dir / f"{ENV_ID}.zip", params / FJ_TRAIN_STATS, algo
+
+
+def _read_zoo_args(path: Path) -> dict:
+    """rl-zoo3's args.yml, which it dumps as a `collections.OrderedDict`: read safely, as a dict."""
+    import yaml
+
+    class ZooArgsLoader(yaml.SafeLoader):
+        pass
+
+    def ordered_dict(loader, node):
+        (pairs,) = loader.construct_sequence(node, deep=True)
+        return dict(pairs)
+
+    ZooArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
+    loaded = yaml.load(path.read_text(), Loader=ZooArgsLoader)  # noqa: S506 - a SafeLoader subclass
+    return loaded if isinstance(loaded, dict) else {}
 
 
 def _actions(predictor, observations) -> np.ndarray:

@@ -20,8 +20,12 @@ What a run does, and writes to `--out DIR` (a new or empty folder):
    `--eval-every` timesteps scores the deterministic policy on `--eval-draws` held-out draws
    (`learning_curve.csv`: timesteps, mean J, its SE);
 4. saves `model.zip` and `vecnormalize.pkl` (the observation statistics the policy needs), and
-   `summary.json`: the configuration, hyperparameters, wall time, and the final evaluation of
-   the policy and of the paper's gains on the held-out draws of each evaluation scenario.
+   `summary.json`: the configuration, hyperparameters, wall time, the training throughput
+   (`throughput`: env steps/s and episodes/s over the training time less the learning curve's
+   scoring), and the final evaluation of the policy and of the paper's gains on the held-out
+   draws of each evaluation scenario.
+
+Every argument is checked before `--out` is created: bad input leaves no folder behind.
 
 Examples::
 
@@ -55,7 +59,7 @@ from fj_gym.constants import PAPER_GAINS
 from fj_gym.envs import ENV_ID
 from fj_gym.task.warmup import warm_up
 
-from .algorithms import ALGORITHMS, UsageError, algorithm_class
+from .algorithms import ALGORITHMS, ON_POLICY_ALGORITHMS, UsageError, algorithm_class
 
 MODES = ("tuning", "scheduling")
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
@@ -255,10 +259,62 @@ def _callbacks(config: TrainConfig, eval_scenarios: list, out: Path):
                     handle.write(f"{row['timesteps']},{row['val_cost']:.6g},{row['val_se']:.6g}\n")
             self.wall_s += time.perf_counter() - started
 
-    return TqdmCallback, LearningCurveCallback
+    class ThroughputCallback(BaseCallback):
+        """Counts the finished training episodes, for the env steps/s and episodes/s of the summary."""
+
+        def __init__(self):
+            super().__init__()
+            self.episodes = 0
+
+        def _on_step(self) -> bool:
+            self.episodes += int(np.sum(self.locals.get("dones", 0)))
+            return True
+
+        def report(self, env_steps: int, wall_s: float) -> dict:
+            """env_steps and episodes over wall_s [s], the training time less the learning curve's scoring."""
+            seconds = max(wall_s, 1e-9)
+            rate = (lambda count: count / seconds)
+            return {"env_steps": env_steps, "episodes": self.episodes, "wall_s": wall_s,
+                    "env_steps_per_s": rate(env_steps), "episodes_per_s": rate(self.episodes)}
+
+    return TqdmCallback, LearningCurveCallback, ThroughputCallback
 
 
 # -------------------------------------------------------------------- train
+@dataclass(frozen=True)
+class RunPlan:
+    """What a validated `TrainConfig` resolves to, before anything is written to disk.
+
+    hyperparams: the YAML entry with the config's overrides; env_kwargs: the training env's
+    keywords (`resolved_env_kwargs`); eval_scenarios: env-keyword dicts of the held-out scenarios;
+    log_interval: SB3's `learn(log_interval=...)` (`log_interval`).
+    """
+
+    hyperparams: dict
+    n_envs: int
+    timesteps: int
+    env_kwargs: dict
+    eval_scenarios: list
+    log_interval: int
+
+
+#: SB3's default `log_interval` of SAC and TD3 [episodes], rounded up to a multiple of n_envs
+OFF_POLICY_LOG_EPISODES = 4
+
+
+def log_interval(algo: str, n_envs: int) -> int:
+    """SB3's `log_interval`: PPO logs every rollout; SAC and TD3 every n_envs·⌈4 / n_envs⌉ episodes.
+
+    An off-policy algorithm dumps its log when its episode count reaches a multiple of
+    `log_interval`, checked once per finished sub-env inside one step: with SB3's default of 4
+    episodes and 8 sub-envs finishing together, one step dumps twice and `progress.csv` gets
+    two rows of the same timestep. A multiple of n_envs is crossed at most once per step.
+    """
+    if algo in ON_POLICY_ALGORITHMS:
+        return 1
+    return n_envs * -(-OFF_POLICY_LOG_EPISODES // n_envs)
+
+
 def make_training_env(config: TrainConfig, hyperparams: dict, env_kwargs: dict, n_envs: int):
     """NativeVecEnv → VecMonitor → the YAML's vec_env_wrapper → VecNormalize (if asked)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -269,8 +325,12 @@ def make_training_env(config: TrainConfig, hyperparams: dict, env_kwargs: dict, 
         venv = make_native_vec_env(env_kwargs, n_envs)
     except (ValueError, TypeError) as exc:
         raise UsageError(f"env: {exc}") from None
-    venv = wrap_vec_env(VecMonitor(venv), hyperparams)
-    normalization = normalize_kwargs(hyperparams)
+    try:
+        venv = wrap_vec_env(VecMonitor(venv), hyperparams)
+        normalization = normalize_kwargs(hyperparams)
+    except (ImportError, AttributeError, ValueError, TypeError, SyntaxError) as exc:
+        venv.close()
+        raise UsageError(f"hyperparams: vec_env_wrapper or normalize: {exc}") from None
     if normalization is not None:
         normalization.setdefault("gamma", hyperparams.get("gamma", 0.99))
         venv = VecNormalize(venv, **normalization)
@@ -288,10 +348,8 @@ def check_eval_scenarios(eval_scenarios: list) -> None:
             raise UsageError(f"eval scenario {kwargs}: {exc}") from None
 
 
-def train(config: TrainConfig) -> dict:
-    """Train, save and evaluate one run (see the module docstring); returns the summary dict."""
-    from stable_baselines3.common.logger import configure
-
+def plan_run(config: TrainConfig) -> RunPlan:
+    """Validate `config` (UsageError naming the bad field) and resolve it; writes nothing."""
     if config.algo not in ALGORITHMS:
         raise UsageError(f"algo: expected one of {ALGORITHMS}, got {config.algo!r}")
     if config.mode not in MODES:
@@ -301,8 +359,11 @@ def train(config: TrainConfig) -> dict:
         raise UsageError(f"out: {out} exists and is not an empty folder")
     hyperparams = load_hyperparams(config.algo, config.mode, config.hyperparams_path)
     hyperparams.update(config.hyperparams_overrides)
-    n_envs = int(hyperparams.get("n_envs", 1) if config.n_envs is None else config.n_envs)
-    timesteps = int(float(hyperparams.get("n_timesteps", 1000)) if config.timesteps is None else config.timesteps)
+    try:
+        n_envs = int(hyperparams.get("n_envs", 1) if config.n_envs is None else config.n_envs)
+        timesteps = int(float(hyperparams.get("n_timesteps", 1000)) if config.timesteps is None else config.timesteps)
+    except (TypeError, ValueError) as exc:
+        raise UsageError(f"hyperparams: n_envs and n_timesteps must be numbers ({exc})") from None
     if n_envs < 1 or timesteps < 1:
         raise UsageError(f"n_envs and timesteps must be positive, got {n_envs} and {timesteps}")
     env_kwargs = resolved_env_kwargs(config, hyperparams)
@@ -311,11 +372,34 @@ def train(config: TrainConfig) -> dict:
         if config.mode == "scheduling" and "segment_s" in env_kwargs:
             scenario.setdefault("segment_s", env_kwargs["segment_s"])
     check_eval_scenarios(eval_scenarios)
-    venv = make_training_env(config, hyperparams, env_kwargs, n_envs)
-    out.mkdir(parents=True, exist_ok=True)
-    algorithm = algorithm_class(config.algo)
-    model = algorithm(hyperparams.get("policy", "MlpPolicy"), venv, seed=config.seed, device=config.device,
-                      verbose=0, **algorithm_kwargs(config.algo, hyperparams, venv.action_space.shape[0]))
+    return RunPlan(hyperparams=hyperparams, n_envs=n_envs, timesteps=timesteps, env_kwargs=env_kwargs,
+                   eval_scenarios=eval_scenarios, log_interval=log_interval(config.algo, n_envs))
+
+
+def build_model(config: TrainConfig, plan: RunPlan):
+    """The training env and the SB3 model on it; a bad env keyword or hyperparameter is a UsageError."""
+    venv = make_training_env(config, plan.hyperparams, plan.env_kwargs, plan.n_envs)
+    try:
+        kwargs = algorithm_kwargs(config.algo, plan.hyperparams, venv.action_space.shape[0])
+        model = algorithm_class(config.algo)(plan.hyperparams.get("policy", "MlpPolicy"), venv, seed=config.seed,
+                                             device=config.device, verbose=0, **kwargs)
+    except (TypeError, ValueError, SyntaxError, NameError, KeyError) as exc:
+        venv.close()
+        raise UsageError(f"hyperparams: {exc}") from None
+    return venv, model
+
+
+def create_output_folder(path: Path) -> None:
+    """Create `path` (or find it empty) and check it is writable: the last step before training."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"--out {path}: cannot create it ({exc.strerror or exc})") from None
+    if not path.is_dir() or not os.access(path, os.W_OK):
+        raise UsageError(f"--out {path}: not a writable folder")
+
+
+def _log_formats() -> list[str]:
     formats = ["csv"]
     try:
         from torch.utils.tensorboard import SummaryWriter  # noqa: F401 - SB3's tensorboard format needs it
@@ -323,11 +407,32 @@ def train(config: TrainConfig) -> dict:
         formats.append("tensorboard")
     except ImportError:
         print("fj-train: tensorboard is not installed, logging to CSV only (pip install tensorboard)", file=sys.stderr)
+    return formats
+
+
+def train(config: TrainConfig, plan: RunPlan | None = None) -> dict:
+    """Train, save and evaluate one run (see the module docstring); returns the summary dict.
+
+    Every argument is checked (`plan_run`, the env and the model built) before `config.out`
+    is created, so bad input leaves no folder behind.
+    """
+    from stable_baselines3.common.logger import configure
+
+    plan = plan_run(config) if plan is None else plan
+    venv, model = build_model(config, plan)
+    out = Path(config.out)
+    try:
+        create_output_folder(out)
+    except UsageError:
+        venv.close()
+        raise
+    formats = _log_formats()
     model.set_logger(configure(str(out), formats))  # progress.csv and the TensorBoard events in out
-    tqdm_callback, curve_callback = _callbacks(config, eval_scenarios, out)
-    curve = curve_callback()
+    tqdm_callback, curve_callback, throughput_callback = _callbacks(config, plan.eval_scenarios, out)
+    curve, throughput = curve_callback(), throughput_callback()
     started = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=[tqdm_callback(timesteps), curve])
+    model.learn(total_timesteps=plan.timesteps, callback=[tqdm_callback(plan.timesteps), curve, throughput],
+                log_interval=plan.log_interval)
     train_wall_s = time.perf_counter() - started
     if config.eval_every and (not curve.rows or curve.rows[-1]["timesteps"] != model.num_timesteps):
         curve.record()
@@ -336,26 +441,16 @@ def train(config: TrainConfig) -> dict:
     if vec_normalize is not None:
         vec_normalize.save(str(out / "vecnormalize.pkl"))
     venv.close()
-
-    from .evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
-
     started = time.perf_counter()
-    rows = []
-    if config.eval_draws:
-        policy = NormalizedPolicy(model, vec_normalize, f"{config.algo}-{config.mode}-policy")
-        draws = range(config.eval_draws)
-        rows = evaluate_predictor(policy, eval_scenarios, seeds=(config.seed,), draws=draws,
-                                  extra={"train_timesteps": int(model.num_timesteps), "train_wall_s": train_wall_s})
-        dim = venv.action_space.shape[0]
-        paper = ConstantGains(tuple(np.tile(PAPER_GAINS, dim // 3)), "paper-gains")
-        rows += evaluate_predictor(paper, eval_scenarios, seeds=(config.seed,), draws=draws, kind="reference")
+    rows = final_evaluation(config, plan, model, vec_normalize, train_wall_s)
     with open(out / "eval_rows.jsonl", "w") as handle:
         for row in rows:
             handle.write(json.dumps(row) + "\n")
     summary = {
-        "config": _jsonable(asdict(config)), "env_id": ENV_ID, "env_kwargs": _jsonable(env_kwargs),
-        "hyperparams": _jsonable(hyperparams), "n_envs": n_envs, "timesteps": int(model.num_timesteps),
+        "config": _jsonable(asdict(config)), "env_id": ENV_ID, "env_kwargs": _jsonable(plan.env_kwargs),
+        "hyperparams": _jsonable(plan.hyperparams), "n_envs": plan.n_envs, "timesteps": int(model.num_timesteps),
         "train_wall_s": train_wall_s, "learning_curve_wall_s": curve.wall_s,
+        "throughput": throughput.report(int(model.num_timesteps), train_wall_s - curve.wall_s),
         "eval_wall_s": time.perf_counter() - started,
         "learning_curve": curve.rows, "first_gains": curve.first_gains, "log_formats": formats,
         "evaluation": [{key: row.get(key) for key in ("tuner", "kind", "scenario", "val_cost", "val_se",
@@ -364,6 +459,21 @@ def train(config: TrainConfig) -> dict:
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def final_evaluation(config: TrainConfig, plan: RunPlan, model, vec_normalize, train_wall_s: float) -> list[dict]:
+    """Rows of the trained policy and of the paper's gains on the held-out draws (none if eval_draws is 0)."""
+    from .evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
+
+    if not config.eval_draws:
+        return []
+    policy = NormalizedPolicy(model, vec_normalize, f"{config.algo}-{config.mode}-policy")
+    draws = range(config.eval_draws)
+    rows = evaluate_predictor(policy, plan.eval_scenarios, seeds=(config.seed,), draws=draws,
+                              extra={"train_timesteps": int(model.num_timesteps), "train_wall_s": train_wall_s})
+    dim = model.action_space.shape[0]
+    paper = ConstantGains(tuple(np.tile(PAPER_GAINS, dim // 3)), "paper-gains")
+    return rows + evaluate_predictor(paper, plan.eval_scenarios, seeds=(config.seed,), draws=draws, kind="reference")
 
 
 def _jsonable(value):
@@ -469,32 +579,24 @@ def config_from_args(args) -> TrainConfig:
                        eval_every=args.eval_every, progress=not args.no_progress)
 
 
-def _check_output_folder(path: Path) -> None:
-    """Create `path` (or find it) and check it is writable, before anything is trained."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"--out {path}: cannot create it ({exc.strerror or exc})") from None
-    if not path.is_dir() or not os.access(path, os.W_OK):
-        raise UsageError(f"--out {path}: not a writable folder")
-
-
 def main(argv=None) -> int:
     """`fj-train`: returns 0, or 2 after one line on stderr for bad input."""
     try:
         config = config_from_args(build_parser().parse_args(argv))
         if config.seed < 0:
             raise UsageError(f"--seed: expected a non-negative integer, got {config.seed}")
-        _check_output_folder(Path(config.out))
+        plan = plan_run(config)  # every argument checked before the simulator warms up or --out exists
         warm_up(announce=lambda line: print(f"fj-train: {line}", file=sys.stderr, flush=True))
-        summary = train(config)
+        summary = train(config, plan)
     except UsageError as exc:
         print(f"fj-train: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     for row in summary["evaluation"]:
         status = row["error"] or f"J = {row['val_cost']:.4f} ± {row['val_se']:.4f} ({row['val_n_draws']} draws)"
         print(f"{row['tuner']:>28} on {row['scenario']}: {status}")
-    print(f"trained {summary['timesteps']} steps in {summary['train_wall_s']:.1f} s; wrote {config.out}")
+    rate = summary["throughput"]
+    print(f"trained {summary['timesteps']} steps ({rate['episodes']} episodes) in {summary['train_wall_s']:.1f} s; "
+          f"{rate['env_steps_per_s']:.3g} env steps/s, {rate['episodes_per_s']:.3g} episodes/s; wrote {config.out}")
     return 0
 
 

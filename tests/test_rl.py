@@ -6,11 +6,15 @@ are simulated once; the rl-zoo3 line runs `short` itself (it takes registered na
 """
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
+import shlex
 import subprocess
 import sys
+from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 
@@ -19,6 +23,8 @@ import optimizers
 from fj_gym.task.scenario import make_scenario
 
 pytestmark = pytest.mark.rl
+
+ROOT = Path(__file__).resolve().parents[1]
 
 TINY = make_scenario("short").replace(name="tiny", duration_s=0.3, impact_time_s=0.2, ramp_s=0.1)
 #: small updates so that a few hundred steps hold several of them
@@ -56,11 +62,21 @@ def _sb3_logs_in_tmp(tmp_path, monkeypatch):
 def test_each_algorithm_trains_in_each_mode(tmp_path, capsys, algo, mode):
     from baselines.rl.train import train
 
-    summary = train(config(tmp_path, algo, mode))
+    # 8 sub-envs, more than SB3's off-policy log_interval of 4 episodes: one step used to dump twice
+    summary = train(config(tmp_path, algo, mode, n_envs=8))
     out = tmp_path / f"{algo}-{mode}-0"
     assert summary["timesteps"] >= STEPS[mode]
     for name in ("model.zip", "vecnormalize.pkl", "summary.json", "progress.csv", "eval_rows.jsonl"):
         assert (out / name).is_file(), name
+    with open(out / "progress.csv") as handle:
+        logged = [row["time/total_timesteps"] for row in csv.DictReader(handle)]
+    assert logged and len(logged) == len(set(logged)), logged  # one row per logged timestep
+    throughput = json.loads((out / "summary.json").read_text())["throughput"]
+    assert throughput["env_steps"] == summary["timesteps"] and throughput["episodes"] >= 8
+    assert throughput["env_steps_per_s"] == pytest.approx(throughput["env_steps"] / throughput["wall_s"])
+    assert throughput["episodes_per_s"] == pytest.approx(throughput["episodes"] / throughput["wall_s"])
+    if mode == "tuning":  # one step is one episode
+        assert throughput["episodes"] == throughput["env_steps"]
     if importlib.util.find_spec("tensorboard") is not None:  # the optional `rl` extra
         assert any(path.name.startswith("events.out.tfevents") for path in out.iterdir())
     else:
@@ -118,6 +134,23 @@ def test_the_training_distribution_is_replaced_as_a_whole(override, expected):
     assert kwargs["scenario"] == "paper"
 
 
+def test_a_bad_hyperparameter_is_found_before_the_output_folder_exists(tmp_path):
+    from baselines.rl.train import UsageError, train
+
+    with pytest.raises(UsageError, match="hyperparams"):
+        train(config(tmp_path, "ppo", "tuning", out=str(tmp_path / "run"),
+                     hyperparams_overrides={"no_such_keyword": 1}))
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("algo, n_envs, expected", [("ppo", 8, 1), ("sac", 1, 4), ("sac", 4, 4), ("td3", 8, 8),
+                                                     ("sac", 3, 6)])
+def test_off_policy_logs_at_a_multiple_of_the_sub_envs(algo, n_envs, expected):
+    from baselines.rl.train import log_interval
+
+    assert log_interval(algo, n_envs) == expected
+
+
 def test_the_cli_sets_a_randomized_training_set():
     from baselines.rl.train import build_parser, config_from_args
 
@@ -127,22 +160,55 @@ def test_the_cli_sets_a_randomized_training_set():
                                                  "set_size": 32}
 
 
-def test_the_rl_zoo3_line_runs(tmp_path, monkeypatch):
+def documented_zoo_run_argv(log_folder) -> list[str]:
+    """The reduced rl-zoo3 run of docs/rl.md as written, as rl_zoo3.train's sys.argv, its `-f` set to log_folder."""
+    text = (ROOT / "docs" / "rl.md").read_text()
+    block = text.split("<!-- zoo-reduced-run -->", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    words = shlex.split(block.replace("\\\n", " "))
+    assert words[:3] == ["python", "-m", "rl_zoo3.train"], words[:3]
+    argv = ["rl_zoo3.train"] + words[3:]
+    argv[argv.index("-f") + 1] = str(log_folder)
+    return argv
+
+
+def test_the_documented_rl_zoo3_run_keeps_the_randomisation_and_evaluates_held_out(tmp_path, monkeypatch):
     pytest.importorskip("rl_zoo3")
     from rl_zoo3.train import train as zoo_train
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    # The documented line (docs/rl.md) at 8 steps on `short`.
-    argv = ["rl_zoo3.train", "--algo", "ppo", "--env", fj_gym.ENV_ID, "--gym-packages", "fj_gym",
-            "-conf", "baselines/rl/hyperparams/ppo.yml", "--seed", "0", "-f", str(tmp_path / "logs"), "-n", "8",
-            "--env-kwargs", "scenario:'short'", "normalize_actions:True",
-            "--hyperparams", "n_envs:1", "n_steps:8", "batch_size:8", "n_epochs:1",
-            "--eval-freq", "-1", "--no-optim-plots", "--log-interval", "-1"]
-    monkeypatch.setattr(sys, "argv", argv)
-    monkeypatch.chdir(__import__("pathlib").Path(__file__).resolve().parents[1])
+    from baselines.rl.evaluate import NormalizedPolicy, evaluate_predictor, read_zoo_yaml
+
+    monkeypatch.setattr(sys, "argv", documented_zoo_run_argv(tmp_path / "logs"))
+    monkeypatch.chdir(ROOT)
     zoo_train()
     run = tmp_path / "logs" / "ppo" / f"{fj_gym.ENV_ID}_1"
-    assert (run / f"{fj_gym.ENV_ID}.zip").is_file()
-    assert (run / fj_gym.ENV_ID / "vecnormalize.pkl").is_file()
+    trained_on = read_zoo_yaml(run / fj_gym.ENV_ID / "config.yml")["env_kwargs"]
+    evaluated_on = read_zoo_yaml(run / fj_gym.ENV_ID / "args.yml")["eval_env_kwargs"]
+    assert trained_on["randomize"] == evaluated_on["randomize"] == {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}
+    assert (trained_on["scenario_set"], evaluated_on["scenario_set"]) == ("train", "validation")
+    evaluations = np.load(run / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [8] and np.all(evaluations["results"] <= -0.0)
+
+    # the project's loader reads the zoo's layout and gives the actions of SB3's own loaders
+    policy = NormalizedPolicy.load(run)
+    observations = np.random.default_rng(0).normal(size=(4,) + policy.model.observation_space.shape)
+    env_kwargs = dict(evaluated_on)
+    stats = VecNormalize.load(str(run / fj_gym.ENV_ID / "vecnormalize.pkl"),
+                              DummyVecEnv([lambda: gymnasium.make(fj_gym.ENV_ID, **env_kwargs)]))
+    plain = PPO.load(run / f"{fj_gym.ENV_ID}.zip", device="cpu")
+    expected, _ = plain.predict(stats.normalize_obs(observations.astype(np.float32)), deterministic=True)
+    assert np.array_equal(policy.predict(observations)[0], expected)
+    held_out = {"scenario": "short", "randomize": evaluated_on["randomize"]}
+    row = evaluate_predictor(policy, [held_out], draws=range(2))[0]
+    assert row["error"] is None and row["val_n_draws"] == 2 and np.isfinite(row["val_cost"])
+
+
+def test_a_folder_of_neither_layout_is_a_clear_error(tmp_path):
+    from baselines.rl.evaluate import NormalizedPolicy
+
+    with pytest.raises(FileNotFoundError, match="neither an fj-train folder"):
+        NormalizedPolicy.load(tmp_path)
 
 
 @pytest.mark.parametrize("budget", [1, 2, 7, 8, 9, 30])
@@ -218,14 +284,18 @@ def test_constant_gains_score_as_the_tuning_problem_validates():
     (["--out", "x", "--set-size", "16"], "--set-size"),
     (["--out", "x", "--scenario-set", "train", "--set-size", "0"], "--set-size"),
     (["--out", "/proc/fj-train-out"], "--out /proc/fj-train-out: cannot create it"),
+    (["--out", "x", "--n-envs", "0"], "positive"),
+    (["--out", "x", "--randomize", "no_such_field=0:1"], "env:"),
+    (["--out", "x", "--seed", "-1"], "--seed"),
 ])
 def test_bad_cli_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message):
     from baselines.rl.train import main
 
-    argv = [str(tmp_path / a) if a == "x" else a for a in argv]
+    argv = [str(tmp_path / "out" / a) if a == "x" else a for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("fj-train: error:") and message in err
+    assert not (tmp_path / "out").exists()  # checked before --out (and its parents) are created
 
 
 def scripted_venv(script):

@@ -159,14 +159,14 @@ def zoo_run_files(run_dir: Path) -> tuple[Path, Path, str | None]:
     algo = None
     args_path = params / "args.yml"
     if args_path.is_file():
-        algo = _read_zoo_args(args_path).get("algo")
+        algo = read_zoo_yaml(args_path).get("algo")
     elif run_dir.parent.name in ALGORITHMS:  # logs/<algo>/<env id>_<n>
         algo = run_dir.parent.name
     return run_dir / f"{ENV_ID}.zip", params / FJ_TRAIN_STATS, algo
 
 
-def _read_zoo_args(path: Path) -> dict:
-    """rl-zoo3's args.yml, which it dumps as a `collections.OrderedDict`: read safely, as a dict."""
+def read_zoo_yaml(path: Path) -> dict:
+    """An rl-zoo3 args.yml or config.yml, read safely as a dict (rl-zoo3 dumps an OrderedDict, with tuples)."""
     import yaml
 
     class ZooArgsLoader(yaml.SafeLoader):
@@ -177,6 +177,8 @@ def _read_zoo_args(path: Path) -> dict:
         return dict(pairs)
 
     ZooArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
+    ZooArgsLoader.add_constructor("tag:yaml.org,2002:python/tuple",
+                                  lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
     loaded = yaml.load(path.read_text(), Loader=ZooArgsLoader)  # noqa: S506 - a SafeLoader subclass
     return loaded if isinstance(loaded, dict) else {}
 

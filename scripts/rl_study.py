@@ -345,10 +345,10 @@ def learning_curves(runs) -> tuple:
 
 
 def throughput(runs) -> str:
-    """Median training throughput: env steps and closed-loop episodes per second of training wall."""
-    steps = [run["summary"]["timesteps"] / run["summary"]["train_wall_s"] for run in runs]
-    episodes = [run["summary"].get("episodes", run["summary"]["timesteps"]) / run["summary"]["train_wall_s"]
-                for run in runs]
+    """Median training throughput: env steps and closed-loop episodes per second of training wall
+    (`fj-train`'s summary: the learning curve's scoring left out)."""
+    steps = [run["summary"]["throughput"]["env_steps_per_s"] for run in runs]
+    episodes = [run["summary"]["throughput"]["episodes_per_s"] for run in runs]
     return f"{np.median(steps):.2f} env steps/s, {np.median(episodes):.2f} episodes/s"
 
 

@@ -46,7 +46,7 @@ def test_the_curve_starts_at_the_start_gains_and_the_best_model_is_kept(tmp_path
     best = NormalizedPolicy.load(tmp_path / algo, which="best")
     again = evaluate_predictor(best, [{"scenario": TINY, "mode": "tuning"}], draws=range(3, 5))[0]
     assert again["val_cost"] == pytest.approx(summary["best_selection_cost"], rel=1e-6)
-    assert summary["episodes"] >= 32
+    assert summary["throughput"]["episodes"] >= 32
 
 
 def test_start_gains_outside_the_box_are_named(tmp_path):

@@ -67,7 +67,7 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
 
     def summary(best):
         return {"timesteps": 1024, "train_wall_s": 100.0, "learning_curve": curve, "best_selection_cost": best,
-                "best_timesteps": 512}
+                "best_timesteps": 512, "throughput": {"env_steps_per_s": 10.24, "episodes_per_s": 10.24}}
 
     constants = [{"seed": s, "tuned": {"source": "tuner", "gains": [1.0, 2.0, 3.0]}, "rows": _rows(0.95 + 0.01 * s)}
                  for s in range(5)]

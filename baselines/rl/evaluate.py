@@ -31,6 +31,8 @@ from fj_gym.constants import PID_HIGH, PID_LOW
 from fj_gym.task.scenario_sets import set_size
 from fj_gym.tuning.problem import unbatch_info
 
+from .algorithms import ALGORITHMS
+
 #: most episodes simulated in one vector-env call (each holds ~2.5 MB of buffers on `paper`)
 EPISODES_PER_CALL = 64
 
@@ -101,23 +103,35 @@ class NormalizedPolicy:
                                   deterministic=deterministic)
 
     @classmethod
-    def load(cls, run_dir, algo: str | None = None, name: str | None = None, which: str = "final") -> "NormalizedPolicy":
-        """Load `model.zip` and `vecnormalize.pkl` that `fj-train --out run_dir` saved (CPU); ``which="best"``:
-        `best_model.zip` and `best_vecnormalize.pkl`, the learning curve's best point (``keep_best``)."""
-        import json
+    def load(cls, run_dir, algo: str | None = None, name: str | None = None,
+             which: str = "final") -> "NormalizedPolicy":
+        """Load a trained policy and its observation statistics (CPU) from either layout:
 
+        * `fj-train --out run_dir`: `model.zip`, `vecnormalize.pkl`, the algorithm from `summary.json`;
+        * an rl-zoo3 run folder (`logs/<algo>/FlexJointClearance-v0_<n>/`): `FlexJointClearance-v0.zip`
+          (the final model), `FlexJointClearance-v0/vecnormalize.pkl`, the algorithm from
+          `FlexJointClearance-v0/args.yml` (`zoo_run_files`).
+
+        algo: "ppo", "sac" or "td3", if the folder does not say. which: "final" (the model at the end of
+        training) or "best" (an fj-train folder only: `best_model.zip` and `best_vecnormalize.pkl`, the
+        learning curve's best point, `TrainConfig.keep_best`).
+        """
         from stable_baselines3.common.vec_env import VecNormalize
 
         from .algorithms import algorithm_class
 
-        run_dir = Path(run_dir)
-        if algo is None:
-            algo = json.loads((run_dir / "summary.json").read_text())["config"]["algo"]
         if which not in ("final", "best"):
             raise ValueError(f"which: expected 'final' or 'best', got {which!r}")
-        prefix = "best_" if which == "best" else ""
-        model = algorithm_class(algo).load(run_dir / f"{prefix}model.zip", device="cpu")
-        stats_path = run_dir / f"{prefix}vecnormalize.pkl"
+        model_path, stats_path, saved_algo = run_files(Path(run_dir))
+        if which == "best":
+            if model_path.name != FJ_TRAIN_MODEL:
+                raise ValueError(f"which='best': {run_dir} is an rl-zoo3 folder; its best model has no statistics "
+                                 "of its own (load the final one)")
+            model_path, stats_path = (path.with_name(f"best_{path.name}") for path in (model_path, stats_path))
+        algo = algo or saved_algo
+        if algo is None:
+            raise ValueError(f"run_dir {run_dir}: no summary.json or args.yml names the algorithm; pass algo=")
+        model = algorithm_class(algo).load(model_path, device="cpu")
         vec_normalize = None
         if stats_path.exists():
             import pickle
@@ -128,6 +142,55 @@ class NormalizedPolicy:
                 raise TypeError(f"{stats_path}: expected VecNormalize statistics, got {type(vec_normalize).__name__}")
             vec_normalize.training = False
         return cls(model, vec_normalize, name or f"{algo}-policy")
+
+
+#: what `fj-train --out DIR` writes: the model and the observation statistics
+FJ_TRAIN_MODEL, FJ_TRAIN_STATS = "model.zip", "vecnormalize.pkl"
+
+
+def run_files(run_dir: Path) -> tuple[Path, Path, str | None]:
+    """(model zip, VecNormalize pickle (may be absent), algorithm or None) of an fj-train or rl-zoo3 run folder."""
+    import json
+
+    if (run_dir / FJ_TRAIN_MODEL).is_file():
+        summary = run_dir / "summary.json"
+        algo = json.loads(summary.read_text())["config"]["algo"] if summary.is_file() else None
+        return run_dir / FJ_TRAIN_MODEL, run_dir / FJ_TRAIN_STATS, algo
+    if (run_dir / f"{ENV_ID}.zip").is_file():
+        return zoo_run_files(run_dir)
+    raise FileNotFoundError(f"run_dir {run_dir}: neither an fj-train folder ({FJ_TRAIN_MODEL}) nor an rl-zoo3 "
+                            f"run folder ({ENV_ID}.zip, e.g. logs/ppo/{ENV_ID}_1)")
+
+
+def zoo_run_files(run_dir: Path) -> tuple[Path, Path, str | None]:
+    """rl-zoo3's layout (`ExperimentManager.save_trained_model`): the final model `<env id>.zip` in the
+    run folder, `<env id>/vecnormalize.pkl` and `<env id>/args.yml` (the command line) beside it."""
+    params = run_dir / ENV_ID
+    algo = None
+    args_path = params / "args.yml"
+    if args_path.is_file():
+        algo = read_zoo_yaml(args_path).get("algo")
+    elif run_dir.parent.name in ALGORITHMS:  # logs/<algo>/<env id>_<n>
+        algo = run_dir.parent.name
+    return run_dir / f"{ENV_ID}.zip", params / FJ_TRAIN_STATS, algo
+
+
+def read_zoo_yaml(path: Path) -> dict:
+    """An rl-zoo3 args.yml or config.yml, read safely as a dict (rl-zoo3 dumps an OrderedDict, with tuples)."""
+    import yaml
+
+    class ZooArgsLoader(yaml.SafeLoader):
+        pass
+
+    def ordered_dict(loader, node):
+        (pairs,) = loader.construct_sequence(node, deep=True)
+        return dict(pairs)
+
+    ZooArgsLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
+    ZooArgsLoader.add_constructor("tag:yaml.org,2002:python/tuple",
+                                  lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
+    loaded = yaml.load(path.read_text(), Loader=ZooArgsLoader)  # noqa: S506 - a SafeLoader subclass
+    return loaded if isinstance(loaded, dict) else {}
 
 
 def _actions(predictor, observations) -> np.ndarray:

@@ -64,10 +64,10 @@ UNTUNED_GAINS = (0.0, 0.0, 0.0)
 MIX_TRAIN_SIZE = 16
 #: the training seed of the exploration sweep (not one of the study's seeds 0..N-1)
 SWEEP_SEED = 100
-#: the algorithm whose seed-0 policies ship with the package, and where each kind goes
+#: the algorithm whose seed-0 policies ship with the package, and the folder of each kind under `--ship-to`
 SHIPPED_ALGO = "ppo"
-SHIPPED = {"amortized": ROOT / "baselines" / "rl" / "policies" / "ppo-amortized",
-           "scheduler": ROOT / "baselines" / "rl" / "policies" / "ppo-scheduler"}
+SHIPPED = {"amortized": "ppo-amortized", "scheduler": "ppo-scheduler"}
+DEFAULT_SHIP_TO = ROOT / "baselines" / "rl" / "policies"
 
 
 def scenarios(scenario: str, pairs) -> list[dict]:
@@ -245,8 +245,10 @@ def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float,
     summary = train(config)
     policy = NormalizedPolicy.load(out, which="best")
     rows = evaluate_predictor(policy, scored, seeds=(seed,), draws=range(args.eval_draws))
-    if not args.toy and seed == 0 and algo == SHIPPED_ALGO and kind in SHIPPED:
-        ship_policy(out, rows, SHIPPED[kind], kind)  # now: the run folder need not outlive the session
+    if seed == 0 and algo == SHIPPED_ALGO:
+        # kept beside the runs now (the run folder need not outlive the session), copied into the
+        # package at the end (`--ship-to`): writing tracked files mid-study would dirty the tree
+        ship_policy(out, rows, Path(args.work) / "shipped" / SHIPPED[kind], kind)
     return {"algo": algo, "kind": kind, "seed": seed, "sigma": sigma, "start_gains": list(start_gains),
             "summary": summary, "rows": rows, "machine": machine}
 
@@ -511,6 +513,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", default=str(ROOT / "results"))
     parser.add_argument("--work", default=str(ROOT / "runs" / "rl-study"))
     parser.add_argument("--units", default=None, help="finished units' JSON (default: <--out>/rl_units)")
+    parser.add_argument("--ship-to", default=str(DEFAULT_SHIP_TO),
+                        help="where the shipped policies (PPO seed 0, its best model) are copied at the end")
     parser.add_argument("--no-progress", action="store_true")
     parser.add_argument("--toy", action="store_true", help="tiny sizes on `short`: checks the pipeline only")
     return parser
@@ -554,6 +558,10 @@ def main(argv=None) -> int:
     png = out / "rl_learning_curves.png"
     plot_curves(record, png)
     report = write_report(record, out, png.name)
+    shipped = Path(args.work) / "shipped"
+    if not args.toy and shipped.is_dir():
+        for folder in sorted(shipped.iterdir()):
+            shutil.copytree(folder, Path(args.ship_to) / folder.name, dirs_exist_ok=True)
     print(f"wrote {report} and {png} in {(time.perf_counter() - started) / 60:.1f} min")
     return 0
 

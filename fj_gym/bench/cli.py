@@ -8,6 +8,7 @@
     fj-bench export DIR --format {ioh,csv} [--out OUT]
     fj-bench paper [--out results/paper] [--gains Kp,Ki,Kd] [--afsa-budget N] [--afsa-tries N] [--quick]
                    [--pid-form {scaled,raw}] [--pid-reference {demand,pre}]
+                   [--afsa-objective {single,train}] [--heldout-draws N]
 
 Bad input gets one line on stderr and exit status 2, never a traceback.
 """
@@ -65,7 +66,12 @@ def _parser() -> argparse.ArgumentParser:
     paper.add_argument("--out", default=str(Path("results") / "paper"), help="output folder (default results/paper)")
     paper.add_argument("--gains", help="tuned Kp,Ki,Kd (default: the 'best (refined)' row of "
                                        "results/problem_study.md, else 10,23,25)")
-    paper.add_argument("--afsa-budget", type=int, help="evaluations of the Fig 7 AFSA run (default 1200; 12 with --quick)")
+    paper.add_argument("--afsa-budget", type=int, help="evaluations of each long run: AFSA (paper settings) and CMA-ES "
+                                                      "in both forms (default 1200; 12 with --quick; the paper's 5000 "
+                                                      "resumes from results/paper/long/ when killed)")
+    paper.add_argument("--afsa-objective", help="the long runs' objective: single (default, the paper's procedure: one "
+                                                "episode per candidate) or train (mean over the 8 training draws)")
+    paper.add_argument("--heldout-draws", type=int, help="held-out draws per panel cell (default 32; 2 with --quick)")
     paper.add_argument("--afsa-tries", type=int, help="prey tries of the Fig 7 AFSA (default 3; the paper gives none)")
     paper.add_argument("--quick", action="store_true", help="the 1-s `short` task and a tiny AFSA budget (tests)")
     paper.add_argument("--pid-form", help="the controller's PID form: scaled (default) or raw (the paper's "
@@ -249,9 +255,12 @@ def _choice(value, option: str, allowed):
 def command_paper(args) -> int:
     from ..control.backstepping import PID_FORMS, PID_REFERENCES
     from . import paper
+    from .paper_long import OBJECTIVES
 
     _positive(args.afsa_budget, "--afsa-budget")
     _positive(args.afsa_tries, "--afsa-tries")
+    _positive(args.heldout_draws, "--heldout-draws")
+    _choice(args.afsa_objective, "--afsa-objective", OBJECTIVES)
     _choice(args.pid_form, "--pid-form", PID_FORMS)
     _choice(args.pid_reference, "--pid-reference", PID_REFERENCES)
     controller = paper.controller_form(args.pid_form, args.pid_reference)
@@ -268,13 +277,16 @@ def command_paper(args) -> int:
         + (f" --afsa-budget {args.afsa_budget}" if args.afsa_budget else "") \
         + (f" --afsa-tries {args.afsa_tries}" if args.afsa_tries else "") + (" --quick" if args.quick else "") \
         + (f" --pid-form {args.pid_form}" if args.pid_form else "") \
-        + (f" --pid-reference {args.pid_reference}" if args.pid_reference else "")
+        + (f" --pid-reference {args.pid_reference}" if args.pid_reference else "") \
+        + (f" --afsa-objective {args.afsa_objective}" if args.afsa_objective else "") \
+        + (f" --heldout-draws {args.heldout_draws}" if args.heldout_draws else "")
     log = lambda text: print(text, file=sys.stderr)  # noqa: E731 - progress on stderr, the file list on stdout
     log(f"fj-bench paper: tuned gains {gains} from {source}; PID form {controller.pid_form!r}, "
         f"reference {controller.pid_reference!r}")
     files = paper.build_paper_report(out, gains, source, quick=args.quick, afsa_budget=args.afsa_budget,
                                      afsa_tries=args.afsa_tries or paper.DEFAULT_AFSA_TRIES, command=command, log=log,
-                                     pid_form=controller.pid_form, pid_reference=controller.pid_reference)
+                                     pid_form=controller.pid_form, pid_reference=controller.pid_reference,
+                                     afsa_objective=args.afsa_objective or OBJECTIVES[0], heldout_draws=args.heldout_draws)
     for path in files:
         print(path)
     return 0

@@ -2,6 +2,7 @@
 
     fj-bench paper [--out results/paper] [--gains Kp,Ki,Kd] [--afsa-budget N] [--afsa-tries N] [--quick]
                    [--pid-form {scaled,raw}] [--pid-reference {demand,pre}]
+                   [--afsa-objective {single,train}] [--heldout-draws N]
 
 Writes, in --out:
 
@@ -13,12 +14,17 @@ Writes, in --out:
 | fig10_deviation_after_control.png | Fig 10 | as Fig 3, with the tuned PID |
 | table2_modes.csv | Table 2 | motors-locked natural frequencies [Hz] (`fj_gym.analysis.modal`) |
 | table4_deformation.csv | Table 4 | per joint: max spring deflection |θ − q| [mrad], journal eccentricity [mm], penetration [µm], peak contact force [N] |
-| fig7_afsa_convergence.png/.csv | Fig 7 | best-so-far J of a short paper-settings AFSA run against generations |
-| README.md | - | the point-by-point comparison |
+| fig7_afsa_convergence.png/.csv | Fig 7 | best-so-far J of the paper-settings AFSA and of CMA-ES, both forms, at --afsa-budget evaluations |
+| long/<tuner>-<form>.jsonl | - | every simulated evaluation of those runs (`paper_long`): a rerun resumes from them |
+| paper_results.json | Figs 3, 9, 10, Tables 2, 4, Fig 7 | the held-out panels (`paper_heldout`, both forms, c = 0.1, 0.25, 0.5 mm, mean ± SE), Table 2 with the calibrated stiffness, the long runs |
+| README.md | - | the claims table (`paper_claims`), the held-out tables, the point-by-point comparison |
 
 Every simulated run is the `paper` task (c = 0.25 mm in every joint unless the
 figure sweeps it; impact at 3 s of 5 s); `--quick` swaps in the 1-s `short`
-task and a tiny AFSA budget, for tests. `--pid-form raw --pid-reference pre` runs
+task, a tiny tuner budget and 2 held-out draws, for tests. The recorded runs and
+figures are single episodes; every number the claims rest on is a held-out mean
+± SE (`paper_results.json`), in both controller forms whatever --pid-form says,
+with each form's own AFSA incumbent as its tuned gains. `--pid-form raw --pid-reference pre` runs
 every simulated run (the recorded runs and the Fig 7 AFSA objective) with the
 paper's PID form, u = κ(Kp e + Ki Σe + Kd Δe) on e = τ_pre − τ_s, instead of the
 default scaled form on e = τ_d − τ_s; without --gains the tuned gains are then
@@ -31,6 +37,7 @@ this module writes the files.
 from __future__ import annotations
 
 import csv
+import json
 import math
 import re
 import time
@@ -39,8 +46,11 @@ from pathlib import Path
 import numpy as np
 
 from ..constants import N_JOINTS, PAPER_GAINS, SWEEP_CLEARANCES_MM
-from .paper_plots import format_values, plot_afsa, plot_deviation, plot_torques
-from .paper_runs import DEFAULT_AFSA_TRIES, deviation_mm, post_impact, run_afsa, run_recorded, torque_amplitudes_nmm
+from .paper_claims import claims_table
+from .paper_heldout import FORMS, GAIN_LABELS, HELDOUT_DRAWS, QUICK_HELDOUT_DRAWS, cell, heldout_panels
+from .paper_long import DEFAULT_AFSA_TRIES, LONG_TUNERS, long_run
+from .paper_plots import format_values, plot_convergence, plot_deviation, plot_torques
+from .paper_runs import deviation_mm, post_impact, run_recorded, torque_amplitudes_nmm
 
 REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written with, see README.md
 STUDY_FILE = Path("results/problem_study.md")
@@ -48,6 +58,11 @@ STUDY_FILE = Path("results/problem_study.md")
 FIGURE_CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
 DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the command stays under 10 min
 QUICK_AFSA_BUDGET = 12
+#: Held-out draws of each long run's incumbent with --quick (the default: TuningProblem's 128).
+QUICK_VALIDATION_DRAWS = 2
+PAPER_FORM = "paper"  # the key of the paper's form (raw, pre) in paper_heldout.FORMS
+#: What `fj-bench paper` writes for the claims table and the held-out tables to be read from.
+RESULTS_FILE = "paper_results.json"
 #: Fig 9 text: amplitudes of the torque fluctuation [N·mm] (None: not given).
 PAPER_AMPLITUDE_BEFORE_NMM = "> 30 (largest joint)"
 PAPER_AMPLITUDE_AFTER_NMM = ("≤ 1.2", "≤ 1.2", "0.1", "0.1", "0.08", "not given (\"basically unchanged\")")
@@ -142,7 +157,8 @@ def _write_csv(path: Path, header: list, rows: list, command: str) -> None:
 
 def build_paper_report(out: Path, gains=None, gains_source: str | None = None, quick: bool = False,
                        afsa_budget: int | None = None, afsa_tries: int = DEFAULT_AFSA_TRIES, seed: int = 0, command: str = REBUILD_COMMAND,
-                       log=print, pid_form: str | None = None, pid_reference: str | None = None) -> list[Path]:
+                       log=print, pid_form: str | None = None, pid_reference: str | None = None,
+                       afsa_objective: str = "single", heldout_draws: int | None = None) -> list[Path]:
     """Simulate everything and write the figures, tables and README.md into `out`. Returns the files.
 
     Long: one pass through the paper's items in the order of the README it writes (the recorded
@@ -151,7 +167,9 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
 
     gains: the tuned shared (Kp, Ki, Kd) (default `default_gains(controller=...)`); quick: the
     `short` task and QUICK_AFSA_BUDGET instead of `paper` and DEFAULT_AFSA_BUDGET; pid_form,
-    pid_reference: the controller's PID form for every run (`controller_form`; None: the default).
+    pid_reference: the controller's PID form for every recorded run (`controller_form`; None: the
+    default); afsa_objective: the long runs' objective (`paper_long.OBJECTIVES`); heldout_draws:
+    draws per held-out panel cell (default HELDOUT_DRAWS, QUICK_HELDOUT_DRAWS with quick).
     """
     from ..analysis.modal import PAPER_TABLE2_HZ, modal_analysis
     from ..constants import DEMO_POSE
@@ -271,27 +289,135 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     _write_csv(path, header, rows, command)
     files.append(path)
 
-    # Fig 7: a short AFSA run with the paper's settings on the single-scenario objective.
-    log(f"fj-bench paper: AFSA (paper settings) on `{base_name}`, {afsa_budget} evaluations ...")
-    afsa = run_afsa(base_name, afsa_budget, seed, afsa_tries, controller.pid_form, controller.pid_reference)
+    # Fig 7 and the tuned gains: the paper-settings AFSA and CMA-ES in both forms (resumable logs).
+    long_runs = run_long(out, base_name, afsa_budget, seed, afsa_tries, afsa_objective,
+                         QUICK_VALIDATION_DRAWS if quick else None, log)
+    afsa = next(r for r in long_runs if (r["tuner"], r["form"]) == ("afsa", PAPER_FORM))
     path = out / "fig7_afsa_convergence.png"
-    plot_afsa(path, afsa["history"], command)
+    plot_convergence(path, long_runs, command)
     files.append(path)
     path = out / "fig7_afsa_convergence.csv"
-    _write_csv(path, ["generation", "evaluations", "best_cost"],
-               [[h["generation"], h["evaluations"], round(h["best_cost"], 6)] for h in afsa["history"]], command)
+    _write_csv(path, ["tuner", "form", "generation", "evaluations", "best_cost"],
+               [[r["tuner"], r["form"], h["generation"], h["evaluations"], round(h["best_cost"], 6)]
+                for r in long_runs for h in r["history"]], command)
     files.append(path)
-    log(f"fj-bench paper: AFSA done in {afsa['wall_s']:.0f} s")
+
+    # Fig 3, 9, 10 and Table 4 held out, both forms; Table 2 with the calibrated stiffness; the claims.
+    tuned_gains = {form: next(r["best_gains"] for r in long_runs if (r["tuner"], r["form"]) == ("afsa", form))
+                   for form in FORMS}
+    heldout = heldout_panels(tuned_gains, FIGURE_CLEARANCES_MM,
+                             heldout_draws or (QUICK_HELDOUT_DRAWS if quick else HELDOUT_DRAWS), base_name, log)
+    results = {"command": command, "heldout": heldout, "modes": table2_modes(arm, modes_task),
+               "long": [{k: v for k, v in r.items() if k != "history"} for r in long_runs]}
+    path = out / RESULTS_FILE
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    files.append(path)
 
     total_wall = time.perf_counter() - started
     path = out / "README.md"
-    path.write_text(readme_text(
+    text = readme_text(
         command=command, base_name=base_name, gains=gains, gains_source=gains_source, quick=quick, runs=runs,
         controller=controller,
         untuned=untuned, before=window_peaks, ripple=(ripple0, ripple1), vibration=(vib0, vib1, pre0, pre1), modes=(modes_task, modes_demo),
-        deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall))
+        deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall)
+    path.write_text(with_paper_results(text, results))
     files.append(path)
     return files
+
+
+def run_long(out: Path, base_name: str, budget: int, seed: int, afsa_tries: int, objective: str,
+             validation_size: int | None, log=print) -> list[dict]:
+    """The long runs (`paper_long`): every tuner of LONG_TUNERS in every form of FORMS, paper form first."""
+    runs = []
+    for tuner in LONG_TUNERS:
+        settings = {"try_number": afsa_tries} if tuner == "afsa" else {}
+        for form in sorted(FORMS, key=lambda name: name != PAPER_FORM):
+            runs.append(long_run(out, tuner, form, base_name, budget, seed, objective, validation_size, settings, log))
+    return runs
+
+
+def table2_modes(arm, modes_task) -> dict:
+    """Table 2 beside this model: the default stiffness's and the calibrated stiffness's
+    motors-locked frequencies [Hz] at the task pose (`fj_gym.analysis.modal.calibrate_stiffness`)."""
+    from ..analysis.modal import PAPER_TABLE2_HZ, calibrate_stiffness
+
+    calibrated_arm, calibrated = calibrate_stiffness(arm, q0=None)
+    k = np.asarray(calibrated_arm.stiffness, dtype=float)
+    return {"paper_hz": [float(f) for f in PAPER_TABLE2_HZ],
+            "default_hz": [float(f) for f in modes_task.frequencies_hz],
+            "calibrated_hz": [float(f) for f in calibrated.frequencies_hz],
+            "default_stiffness_Nm_per_rad": [float(v) for v in arm.stiffness],
+            "calibrated_stiffness_Nm_per_rad": [float(v) for v in k],
+            "calibrated_stiffness_range": f"{k.min():.3g}-{k.max():.3g} N·m/rad"}
+
+
+#: The held-out tables of README.md: (title, metric, per joint?, digits, unit, the paper's value).
+HELDOUT_TABLES = (
+    ("Fig 3 / Fig 10: RMS tool deviation from the draw's clearance-free run", "tool_rms_mm", False, 4, "mm",
+     "grows with c before control; closer to ideal after"),
+    ("Fig 9: largest joint's torque ripple (half peak-to-peak of τ_s − τ_pre after the impact)", "ripple_Nmm", True, 4,
+     "N·mm", "> 30 before; ≤ 1.2 after"),
+    ("Fig 9: worst joint's settling time after the impact", "settling_max_s", False, 3, "s", "within 1 s"),
+    ("Table 4: largest joint's max spring deflection |θ − q| after the impact", "deflection_mrad", True, 4, "mrad",
+     "0.02-1.5 mm (quantity not given)"),
+    ("J (1 = no PID)", "cost", False, 4, "-", "-"),
+)
+
+
+def _heldout_value(metrics, name, per_joint) -> str:
+    entry = metrics[name]
+    if per_joint:
+        means = np.array([np.nan if m is None else m for m in entry["mean"]])
+        if not np.any(np.isfinite(means)):
+            return "n/a"
+        j = int(np.nanargmax(means))
+        return f"{means[j]:.4g} ± {entry['se'][j]:.2g} (j{j + 1})"
+    return "n/a" if entry["mean"] is None else f"{entry['mean']:.4g} ± {entry['se']:.2g}"
+
+
+def heldout_section(results: dict) -> list[str]:
+    """README lines: each held-out table, rows (clearance, gains), columns paper / paper form / default form."""
+    heldout = results["heldout"]
+    lines = ["## Both controller forms side by side (held out)", "",
+             f"Mean ± SE over {heldout['n_draws']} held-out draws per cell (`fj_gym.bench.paper_heldout`; the "
+             "validation set around each clearance: impact time, direction and per-joint clearance ×U(0.8, 1.2) "
+             "drawn), base task `" + heldout["base"] + "`. *Paper form*: `pid_form=\"raw\", pid_reference=\"pre\"`; "
+             "*default form*: scaled PID on τ_d − τ_s. *tuned*: each form's own fish-swarm incumbent "
+             + ", ".join(f"{form} {format_values(g['tuned'])}" for form, g in heldout["gains"].items())
+             + f". No PID is the same run in both forms. Every number is in `{RESULTS_FILE}`.", ""]
+    for title, name, per_joint, _, unit, paper in HELDOUT_TABLES:
+        lines += [f"### {title} [{unit}]", "", f"Paper: {paper}.", "",
+                  "| c [mm] | gains | paper form | default form |", "|---|---|---|---|"]
+        for c in heldout["clearances_mm"]:
+            for label in GAIN_LABELS:
+                values = [_heldout_value(cell(heldout, form, label, c), name, per_joint) for form in (PAPER_FORM, "default")]
+                lines.append(f"| {c:g} | {label} | {values[0]} | {values[1]} |")
+        lines.append("")
+    return lines
+
+
+def long_section(results: dict) -> list[str]:
+    """README lines: the long runs' table (tuner, form, budget, in-sample, held-out, gains, wall)."""
+    lines = ["## The paper's procedure at its budget: AFSA and CMA-ES in both forms", "",
+             "Resumable (`fj_gym.bench.paper_long`: every simulated batch is in `long/<tuner>-<form>.jsonl`; a "
+             "rerun replays the log and continues). Incumbent validated on the held-out set beside (10, 23, 25):", "",
+             "| tuner | form | objective | evaluations (simulated) | best J in-sample | incumbent (Kp, Ki, Kd) "
+             "| held-out J | (10, 23, 25) held out | wall [s] |", "|---|---|---|---|---|---|---|---|---|"]
+    for run in results["long"]:
+        lines.append(f"| {run['tuner']} | {run['form']} | {run['objective']} | {run['evaluations']} ({run['simulated']}) "
+                     f"| {run['best_cost']:.4f} | {format_values(run['best_gains'])} "
+                     f"| {run['validated'][0]:.4f} ± {run['validated'][1]:.4f} (n = {run['validation_draws']}) "
+                     f"| {run['paper_validated'][0]:.4f} ± {run['paper_validated'][1]:.4f} | {run['wall_s']:.0f} |")
+    return lines + [""]
+
+
+def with_paper_results(text: str, results: dict) -> str:
+    """README.md: its title, the claims table (`paper_claims`), the held-out and long-run sections,
+    then the single-episode page `text` (`readme_text`)."""
+    title, _, rest = text.partition("\n")
+    lines = [title, "", "## Claims of the paper against this model", "", claims_table(results), ""]
+    lines += heldout_section(results) + long_section(results)
+    return "\n".join(lines) + rest
 
 
 def form_text(controller) -> str:
@@ -502,21 +628,22 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "the objective's values). Here: the same settings (`optimizers` tuner `afsa`) with "
         f"try_number = {afsa['try_number']} prey tries (the paper gives none; with the MATLAB reference's 100 a "
         f"generation of 50 fish can cost up to 50 × (2·100 + 4) = {50 * (2 * 100 + 4):,} evaluations), on the "
-        "single-scenario "
-        f"objective (`fj_gym.TuningProblem(scenario_set=None)`, the paper's procedure: one `{base_name}` episode "
-        "per candidate, J = 1 is no PID), with a deliberately small budget so that the whole command fits "
-        f"10 minutes: **{afsa['budget']} evaluations, the budget ends in generation {generations} (0 = the initial school)**, "
-        f"{afsa['wall_s']:.0f} s (`fig7_afsa_convergence.csv`).",
+        f"`{afsa['objective']}` objective (single: `fj_gym.TuningProblem(scenario_set=None)`, the paper's "
+        f"procedure, one `{base_name}` episode per candidate, J = 1 is no PID), in the paper's form: "
+        f"**{afsa['budget']} evaluations, the budget ends in generation {generations} (0 = the initial school)**, "
+        f"{afsa['wall_s']:.0f} s (`fig7_afsa_convergence.csv`, with the default form and CMA-ES beside it; "
+        "the long-run table above).",
         "",
         f"- Best J found: {afsa['best_cost']:.4f} at {format_values(afsa['best_gains'])}; on the same episode the "
-        f"paper's (10, 23, 25) scores {afsa['paper_gains_cost']:.4f} and no PID {afsa['zero_gains_cost']:.4f}.",
+        f"paper's (10, 23, 25) scores {afsa['paper_gains_cost']:.4f} and no PID {afsa['zero_gains_cost']:.4f}; "
+        f"held out: {afsa['validated'][0]:.4f} ± {afsa['validated'][1]:.4f} against "
+        f"{afsa['paper_validated'][0]:.4f} ± {afsa['paper_validated'][1]:.4f}.",
         f"- The initial school of 50 reaches {school_best:.4f}; the generations after it "
         f"{'improve it to ' + format(afsa['best_cost'], '.4f') if afsa['best_cost'] < school_best else 'do not improve it'}. "
         "With step 0.1 in a box 40-60 wide a fish moves at most 0.1 per behaviour, so over a few generations "
-        "the school stays near its random start. A longer run (`python scripts/afsa_paper.py`, results/afsa_paper.md) and the equal-budget "
-        "benchmark (`fj-bench run`, results/bench/) are where the tuners are compared. "
-        "The best gains of one episode are not the validated best: J of a single episode is noisy at the "
-        "few-% level (docs/findings.md).",
+        "the school stays near its random start. The equal-budget benchmark (`fj-bench run`, results/bench/) is "
+        "where the tuners are compared. The in-sample best of one episode is not the validated best: J of a "
+        "single episode is noisy at the few-% level (docs/findings.md, `scripts/near_points.py`).",
         "",
     ]
     return "\n".join(lines)

@@ -79,23 +79,25 @@ def plot_torques(path: Path, untuned: RecordedRun, tuned: RecordedRun, gains, co
     plt.close(fig)
 
 
-def plot_afsa(path: Path, history: list[dict], command: str) -> None:
-    """Fig 7-style best-so-far J against AFSA generations (and against charged evaluations)."""
+def plot_convergence(path: Path, runs: list[dict], command: str) -> None:
+    """Fig 7-style best-so-far J: the AFSA runs against their generations (left), every long run
+    (`paper_long.long_run` results) against charged evaluations (right)."""
     plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    generations = [h["generation"] for h in history]
-    evaluations = [h["evaluations"] for h in history]
-    best = [h["best_cost"] for h in history]
-    per_generation = {g: b for g, b in zip(generations, best)}  # the last row of a generation is its best so far
-    left.plot(list(per_generation), list(per_generation.values()), "-", color="tab:blue")
-    left.plot(list(per_generation), list(per_generation.values()), "o", color="tab:red", ms=4)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for run in runs:
+        label = f"{run['tuner']}, {run['form']} form"
+        history = run["history"]
+        if run["tuner"] == "afsa":
+            per_generation = {h["generation"]: h["best_cost"] for h in history}  # a generation's last row is its best
+            left.plot(list(per_generation), list(per_generation.values()), "-o", ms=3, label=label)
+        right.step([h["evaluations"] for h in history], [h["best_cost"] for h in history], where="post", label=label)
     left.set_xlabel("AFSA generation (0 = the initial school)")
     left.set_ylabel("best-so-far J (1 = no PID)")
-    left.grid(alpha=0.3)
-    right.step(evaluations, best, where="post", color="tab:blue")
     right.set_xlabel(f"charged evaluations   (rebuild: {command})")
-    right.grid(alpha=0.3)
-    fig.suptitle("AFSA, paper settings (50 fish, visual 1, step 0.1), single-scenario J", fontsize=10)
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("AFSA with the paper's settings (50 fish, visual 1, step 0.1) and CMA-ES, in-sample J", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,5 +1,6 @@
 """Simulated runs of the paper comparison (`fj-bench paper`): the recorded closed-loop runs behind
-Fig 3/9/10 and Table 4, what is measured on them, and the paper-settings AFSA run of Fig 7.
+Fig 3/9/10 and Table 4 and what is measured on them (the long tuner runs of Fig 7 are
+`fj_gym.bench.paper_long`, the held-out panels `fj_gym.bench.paper_heldout`).
 
 `fj_gym.bench.paper_plots` draws them and `fj_gym.bench.paper` writes the files and the README.
 """
@@ -7,16 +8,11 @@ from __future__ import annotations
 
 import importlib
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..constants import N_JOINTS, PAPER_GAINS
-
-#: Prey tries per behaviour. The paper does not give it; the MATLAB reference's 100 makes one generation cost
-#: up to ~10,000 evaluations (1,000 did not finish generation 1 here), so a few generations need fewer tries.
-DEFAULT_AFSA_TRIES = 3
+from ..constants import N_JOINTS
 
 
 # ------------------------------------------------------------ recorded runs
@@ -38,11 +34,14 @@ class RecordedRun:
     penetration_m: np.ndarray
 
 
-def run_recorded(cases, controller=None) -> list[RecordedRun]:
+def run_recorded(cases, controller=None, sample_every: int = 1, penetration: bool = True) -> list[RecordedRun]:
     """Simulate (label, scenario, pid_gains or None) cases in one batch, tick by tick.
 
     controller: the `ControllerGains` of every case (None: the default; e.g. the paper's PID form,
-    `pid_form="raw", pid_reference="pre"`).
+    `pid_form="raw", pid_reference="pre"`). sample_every: the state is read every that many
+    output rows (1: every row; the trajectory keeps every row whatever it is, and the sampled
+    arrays hold the rows read); penetration: False leaves `penetration_m` zero (its contact-state
+    call is most of a sample's cost).
 
     The batch advances one output row at a time (`advance_loops` up to a tick, as `run_episodes`
     with tick_end does), which is bitwise the same run as in one piece; between calls the state at
@@ -56,6 +55,8 @@ def run_recorded(cases, controller=None) -> list[RecordedRun]:
     # cache folder (fj_gym._numba_cache_dir), and editing this file must not recompile the package.
     typed = importlib.import_module("numba.typed")
 
+    if isinstance(sample_every, bool) or not isinstance(sample_every, int) or sample_every < 1:
+        raise ValueError(f"sample_every: expected a positive integer, got {sample_every!r}")
     controller = DEFAULT_CONTROLLER_GAINS if controller is None else controller
     episodes = [start_episode(scenario, controller) for _, scenario, _ in cases]
     pid = np.stack([pid_gain_matrix(g) if g is not None else np.zeros((N_JOINTS, 3)) for _, _, g in cases])
@@ -77,7 +78,8 @@ def run_recorded(cases, controller=None) -> list[RecordedRun]:
                 if ecc[j, 0] >= 0:
                     e[j] = math.hypot(x[ecc[j, 0]], x[ecc[j, 1]])
             eccentricity.append(e)
-            penetration.append(np.maximum(contact_state(system, x, v)[:, 2], 0.0))
+            penetration.append(np.maximum(contact_state(system, x, v)[:, 2], 0.0) if read_penetration
+                               else np.zeros(N_JOINTS))
 
     # The typed Lists are built once: `run_episodes` rebuilds them per call, ~3 ms, which would
     # dominate thousands of one-row segments. They hold the episodes' own arrays, advanced in place.
@@ -85,7 +87,8 @@ def run_recorded(cases, controller=None) -> list[RecordedRun]:
     nominals = typed.List([e.nominal for e in episodes])
     states = typed.List([e.state for e in episodes])
     controller_gains = np.ascontiguousarray(np.stack([e.gains for e in episodes]))
-    for tick in range(0, n_ticks + 1, stride):
+    read_penetration = penetration
+    for tick in range(0, n_ticks + 1, stride * sample_every):
         advance_loops(systems, nominals, controller_gains, pid, pid_on, states,
                       np.full(len(episodes), tick, dtype=np.int64))
         sample()
@@ -93,7 +96,7 @@ def run_recorded(cases, controller=None) -> list[RecordedRun]:
     runs = []
     for (label, scenario, gains), episode, arrays in zip(cases, episodes, samples):
         traj = trajectory(episode)
-        k = len(traj.t)
+        k = -(-len(traj.t) // sample_every)  # the rows read of the trajectory's rows
         runs.append(RecordedRun(label, scenario, gains, traj, *(np.array(a)[:k] for a in arrays)))
     return runs
 
@@ -125,56 +128,3 @@ def deviation_mm(run: RecordedRun, reference: RecordedRun) -> np.ndarray:
     """Tool deviation from the reference run (k, 3) [mm]."""
     k = min(len(run.trajectory.t), len(reference.trajectory.t))
     return 1e3 * (run.trajectory.tool_position[:k] - reference.trajectory.tool_position[:k])
-
-
-# ------------------------------------------------------------------- AFSA
-def run_afsa(scenario_name: str, budget: int, seed: int = 0, try_number: int = DEFAULT_AFSA_TRIES,
-             pid_form: str | None = None, pid_reference: str | None = None) -> dict:
-    """An AFSA run with the paper's settings (50 fish, visual 1, step 0.1; `try_number` prey tries) on the
-    single-scenario objective (`scenario_set=None`), the controller's PID in `pid_form` and
-    `pid_reference` (the env keywords; None: the env's default).
-
-    Returns {"history": [{generation, evaluations, best_cost}], "best_gains", "best_cost",
-    "paper_gains_cost", "wall_s"}; history has one row per tell (the last row of each generation
-    is its best-so-far).
-    """
-    import fj_gym
-    from optimizers import make
-
-    env = {"scenario": scenario_name}
-    env.update({key: value for key, value in (("pid_form", pid_form), ("pid_reference", pid_reference))
-                if value is not None})
-    problem = fj_gym.TuningProblem(env, budget=budget, seed=seed, scenario_set=None)
-    tuner = make("afsa", bounds=problem.bounds, seed=seed, budget=budget, try_number=try_number)
-    started = time.perf_counter()
-    history, best_cost, best_gains = [], math.inf, None
-    try:
-        while not tuner.stop():
-            remaining = problem.budget - problem.evaluations
-            if remaining <= 0:
-                break
-            batch = tuner.ask()
-            if batch.shape[0] == 0:
-                break
-            generation = int(tuner.generation)  # the batch's own generation: tell() may start the next
-            keep = min(batch.shape[0], remaining)  # every new point is charged once; never overspend
-            costs, _ = problem.evaluate(batch[:keep])
-            tuner.tell(batch[:keep], costs)
-            row = int(np.argmin(costs))
-            if costs[row] < best_cost:
-                best_cost, best_gains = float(costs[row]), batch[row].copy()
-            history.append({"generation": generation, "evaluations": int(problem.evaluations),
-                            "best_cost": best_cost})
-            if keep < batch.shape[0]:
-                break
-        wall = time.perf_counter() - started
-    finally:
-        tuner.close()
-    # J of the paper's gains on the same single scenario (a fresh problem: no budget is charged above)
-    reference = fj_gym.TuningProblem(env, budget=2, seed=seed, scenario_set=None)
-    costs, _ = reference.evaluate(np.array([PAPER_GAINS, np.zeros(3)], dtype=float))
-    reference.close()
-    problem.close()
-    return {"history": history, "best_gains": best_gains, "best_cost": best_cost, "paper_gains_cost": float(costs[0]),
-            "zero_gains_cost": float(costs[1]), "wall_s": wall, "budget": budget,
-            "try_number": try_number}

@@ -307,7 +307,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
                    for form in FORMS}
     heldout = heldout_panels(tuned_gains, FIGURE_CLEARANCES_MM,
                              heldout_draws or (QUICK_HELDOUT_DRAWS if quick else HELDOUT_DRAWS), base_name, log)
-    results = {"command": command, "heldout": heldout, "modes": table2_modes(arm, modes_task),
+    results = {"command": command, "heldout": heldout, "modes": table2_modes(arm, untuned[0.25].scenario.q0),
                "long": [{k: v for k, v in r.items() if k != "history"} for r in long_runs]}
     path = out / RESULTS_FILE
     path.write_text(json.dumps(results, indent=1) + "\n")
@@ -336,12 +336,13 @@ def run_long(out: Path, base_name: str, budget: int, seed: int, afsa_tries: int,
     return runs
 
 
-def table2_modes(arm, modes_task) -> dict:
-    """Table 2 beside this model: the default stiffness's and the calibrated stiffness's
-    motors-locked frequencies [Hz] at the task pose (`fj_gym.analysis.modal.calibrate_stiffness`)."""
-    from ..analysis.modal import PAPER_TABLE2_HZ, calibrate_stiffness
+def table2_modes(arm, q0) -> dict:
+    """Table 2 beside this model: the motors-locked frequencies [Hz] at pose q0 [rad] with the default
+    stiffness and with the stiffness calibrated to the paper's at q0 (`analysis.modal.calibrate_stiffness`)."""
+    from ..analysis.modal import PAPER_TABLE2_HZ, calibrate_stiffness, modal_analysis
 
-    calibrated_arm, calibrated = calibrate_stiffness(arm, q0=None)
+    modes_task = modal_analysis(arm, q0)
+    calibrated_arm, calibrated = calibrate_stiffness(arm, q0=q0)
     k = np.asarray(calibrated_arm.stiffness, dtype=float)
     return {"paper_hz": [float(f) for f in PAPER_TABLE2_HZ],
             "default_hz": [float(f) for f in modes_task.frequencies_hz],

@@ -1,11 +1,14 @@
 """`fj-bench paper --quick`: every file of the paper comparison is written; bad input exits 2."""
 from __future__ import annotations
 
+import json
 
 import pytest
 
 from fj_gym.bench.cli import main
 from fj_gym.bench.paper import default_gains, parse_gains
+from fj_gym.bench.paper_heldout import FORMS, GAIN_LABELS
+from fj_gym.bench.paper_long import LONG_TUNERS
 
 EXPECTED_FILES = (
     "README.md",
@@ -18,6 +21,7 @@ EXPECTED_FILES = (
     "table4_deformation.csv",
     "fig7_afsa_convergence.png",
     "fig7_afsa_convergence.csv",
+    "paper_results.json",
 )
 
 
@@ -40,6 +44,14 @@ def test_paper_quick_writes_every_file(tmp_path, capsys):
     assert "(10.00, 23.00, 25.00)" in readme
     amplitudes = (out / "fig9_amplitudes.csv").read_text().splitlines()
     assert len(amplitudes) == 2 + 6  # rebuild line, header, joints 1-6
+    # the claims table heads the page; both forms, three clearances, every gain vector held out
+    assert readme.splitlines()[2] == "## Claims of the paper against this model"
+    results = json.loads((out / "paper_results.json").read_text())
+    cells = {(c["form"], c["gains"], c["clearance_mm"]) for c in results["heldout"]["cells"]}
+    assert cells == {(f, g, c) for f in FORMS for g in GAIN_LABELS for c in (0.1, 0.25, 0.5)}
+    assert {(r["tuner"], r["form"]) for r in results["long"]} == {(t, f) for t in LONG_TUNERS for f in FORMS}
+    assert all(c["metrics"]["cost"]["n"] == 2 for c in results["heldout"]["cells"])
+    assert sorted(p.name for p in (out / "long").iterdir()) == sorted(f"{t}-{f}.jsonl" for t in LONG_TUNERS for f in FORMS)
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -48,6 +60,8 @@ def test_paper_quick_writes_every_file(tmp_path, capsys):
     (["paper", "--gains", "1,2,nan"], "--gains"),
     (["paper", "--afsa-budget", "0"], "--afsa-budget"),
     (["paper", "--afsa-tries", "-1"], "--afsa-tries"),
+    (["paper", "--heldout-draws", "0"], "--heldout-draws"),
+    (["paper", "--afsa-objective", "both"], "--afsa-objective"),
 ])
 def test_paper_bad_input_is_one_line_and_exit_2(argv, needle, capsys):
     assert main(argv) == 2

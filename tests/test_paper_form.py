@@ -140,10 +140,11 @@ def test_paper_runs_are_the_library_runs_in_the_paper_form():
     assert score(tiny, recorded, baseline(tiny, PAPER_FORM)).cost == library_cost(tiny)
 
 
-def test_paper_afsa_objective_is_the_library_cost_in_the_paper_form():
-    from fj_gym.bench.paper_runs import run_afsa
+def test_paper_afsa_objective_is_the_library_cost_in_the_paper_form(tmp_path):
+    from fj_gym.bench.paper_long import long_run
 
-    afsa = run_afsa("short", budget=1, try_number=1, **PAPER_KWARGS)
+    afsa = long_run(tmp_path, "afsa", "paper", "short", budget=1, validation_size=2, settings={"try_number": 1},
+                    log=lambda text: None)
     assert afsa["paper_gains_cost"] == library_cost()
     assert afsa["zero_gains_cost"] == library_cost(pid=(0.0, 0.0, 0.0))
 

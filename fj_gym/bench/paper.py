@@ -47,7 +47,8 @@ import numpy as np
 
 from ..constants import N_JOINTS, PAPER_GAINS, SWEEP_CLEARANCES_MM
 from .paper_claims import claims_table
-from .paper_heldout import FORMS, GAIN_LABELS, HELDOUT_DRAWS, QUICK_HELDOUT_DRAWS, cell, heldout_panels
+from .paper_heldout import (FORMS, GAIN_LABELS, HELDOUT_DRAWS, QUICK_HELDOUT_DRAWS, SAMPLE_ROWS, cell,
+                            heldout_panels)
 from .paper_long import DEFAULT_AFSA_TRIES, LONG_TUNERS, long_run
 from .paper_plots import format_values, plot_convergence, plot_deviation, plot_torques
 from .paper_runs import deviation_mm, post_impact, run_recorded, torque_amplitudes_nmm
@@ -60,6 +61,8 @@ DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the 
 QUICK_AFSA_BUDGET = 12
 #: Held-out draws of each long run's incumbent with --quick (the default: TuningProblem's 128).
 QUICK_VALIDATION_DRAWS = 2
+#: --quick reads the runs' state every 10 ms: a smoke run, where the per-read overhead dominates.
+QUICK_SAMPLE_ROWS = 10
 PAPER_FORM = "paper"  # the key of the paper's form (raw, pre) in paper_heldout.FORMS
 #: What `fj-bench paper` writes for the claims table and the held-out tables to be read from.
 RESULTS_FILE = "paper_results.json"
@@ -196,7 +199,8 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
         for clearance in (0.0, *FIGURE_CLEARANCES_MM):
             cases.append((f"c = {clearance:g} mm, {tag}", scenario(clearance), pid))
     log(f"fj-bench paper: simulating {len(cases)} closed-loop runs of `{base_name}` ...")
-    runs = run_recorded(cases, controller)
+    sample_rows = QUICK_SAMPLE_ROWS if quick else 1  # the single-episode tables read every row
+    runs = run_recorded(cases, controller, sample_every=sample_rows)
     n = 1 + len(FIGURE_CLEARANCES_MM)
     untuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[:n]))
     tuned = dict(zip((0.0, *FIGURE_CLEARANCES_MM), runs[n:]))
@@ -263,7 +267,7 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     # Table 4: maximum deformation per joint on the 0.25 mm task.
     deformation = {}
     for name, run in (("no PID", untuned[0.25]), ("tuned PID", tuned[0.25])):
-        mask = post_impact(run.trajectory, run.scenario)[:run.deflection_rad.shape[0]]
+        mask = post_impact(run.trajectory, run.scenario)[::sample_rows][:run.deflection_rad.shape[0]]
         deformation[name] = dict(
             deflection_mrad=1e3 * np.abs(run.deflection_rad).max(axis=0),
             deflection_after_mrad=1e3 * np.abs(run.deflection_rad[mask]).max(axis=0),
@@ -306,7 +310,8 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     tuned_gains = {form: next(r["best_gains"] for r in long_runs if (r["tuner"], r["form"]) == ("afsa", form))
                    for form in FORMS}
     heldout = heldout_panels(tuned_gains, FIGURE_CLEARANCES_MM,
-                             heldout_draws or (QUICK_HELDOUT_DRAWS if quick else HELDOUT_DRAWS), base_name, log)
+                             heldout_draws or (QUICK_HELDOUT_DRAWS if quick else HELDOUT_DRAWS), base_name, log,
+                             QUICK_SAMPLE_ROWS if quick else SAMPLE_ROWS)
     results = {"command": command, "heldout": heldout, "modes": table2_modes(arm, untuned[0.25].scenario.q0),
                "long": [{k: v for k, v in r.items() if k != "history"} for r in long_runs]}
     path = out / RESULTS_FILE

@@ -1,4 +1,4 @@
-"""Held-out panels of `fj-bench paper`: Fig 3, Fig 9, Fig 10 and Table 4 as means ± SE over draws,
+r"""Held-out panels of `fj-bench paper`: Fig 3, Fig 9, Fig 10 and Table 4 as means ± SE over draws,
 in both controller forms, at every figure clearance, for no PID, the paper's gains and the tuned gains.
 
 A single episode's numbers move by several % under any perturbation (docs/findings.md), so each
@@ -51,8 +51,9 @@ PER_JOINT = ("ripple_Nmm", "vibration_Nmm", "settling_s", "deflection_mrad", "ec
 SETTLING_CLAIM_S = 1.0  # the paper's "within 1 second"
 
 
-def _run_metrics(run, normalisation) -> dict:
-    """The module table's metrics of one `RecordedRun` (its draw's no-PID `Baseline`)."""
+def _run_metrics(run, normalisation, sample_rows: int) -> dict:
+    """The module table's metrics of one `RecordedRun` (its draw's no-PID `Baseline`; the state read
+    every `sample_rows` output rows)."""
     from ..task.episode import score
     from .paper_runs import post_impact, torque_amplitudes_nmm
 
@@ -64,7 +65,7 @@ def _run_metrics(run, normalisation) -> dict:
     reference = normalisation.tool_reference if normalisation is not None else tool
     k = min(len(tool), len(reference))
     deviation = 1e3 * (tool[:k] - reference[:k])
-    window = post_impact(run.trajectory, run.scenario)[::SAMPLE_ROWS][:run.deflection_rad.shape[0]]
+    window = post_impact(run.trajectory, run.scenario)[::sample_rows][:run.deflection_rad.shape[0]]
     deflection = run.deflection_rad[window] if window.any() else run.deflection_rad
     return {
         "cost": float(metrics.cost),
@@ -104,8 +105,9 @@ def _plain(value):
     return [_plain(v) for v in value]
 
 
-def _simulate(cases, controller) -> list[dict]:
-    """Metrics of (scenario, pid gains or None) cases under `controller`, BATCH cases at a time."""
+def _simulate(cases, controller, sample_rows: int = SAMPLE_ROWS) -> list[dict]:
+    """Metrics of (scenario, pid gains or None) cases under `controller`, BATCH cases at a time, the
+    state read every `sample_rows` output rows."""
     from ..task.episode import prepare_baselines
     from .paper_runs import run_recorded
 
@@ -114,18 +116,19 @@ def _simulate(cases, controller) -> list[dict]:
         chunk = cases[start:start + BATCH]
         normalisations = prepare_baselines([scenario for scenario, _ in chunk], controller)
         runs = run_recorded([(scenario.name, scenario, gains) for scenario, gains in chunk], controller,
-                            sample_every=SAMPLE_ROWS, penetration=False)
-        out += [_run_metrics(run, normalisation) for run, normalisation in zip(runs, normalisations)]
+                            sample_every=sample_rows, penetration=False)
+        out += [_run_metrics(run, normalisation, sample_rows) for run, normalisation in zip(runs, normalisations)]
     return out
 
 
 def heldout_panels(tuned_gains: dict, clearances_mm, n_draws: int = HELDOUT_DRAWS, base_name: str = "paper",
-                   log=print) -> dict:
+                   log=print, sample_rows: int = SAMPLE_ROWS) -> dict:
     """Simulate every panel cell and return the JSON-ready result (written as heldout.json).
 
     tuned_gains: {form name of FORMS: (Kp, Ki, Kd)} (the form's fish-swarm incumbent); clearances_mm:
     the figure clearances [mm]; n_draws: held-out draws per cell; base_name: the base scenario
-    (`paper`, or `short` for smoke runs). Returns {"n_draws", "base", "clearances_mm", "gains":
+    (`paper`, or `short` for smoke runs); sample_rows: the state is read every that many output
+    rows (SAMPLE_ROWS; a smoke run may read less often). Returns {"n_draws", "base", "clearances_mm", "gains":
     {form: {label: gains or None}}, "cells": [{"form", "gains", "clearance_mm", "metrics":
     `summarise`}]}; the no-PID cells are the same runs in both forms.
     """
@@ -144,7 +147,7 @@ def heldout_panels(tuned_gains: dict, clearances_mm, n_draws: int = HELDOUT_DRAW
     cells = []
     default = controller_gains(*FORMS["default"])
     log(f"fj-bench paper: held-out panels, {n_draws} draws x {len(draws)} clearances, no PID ...")
-    no_pid = _simulate([(s, None) for c in draws for s in draws[c]], default)
+    no_pid = _simulate([(s, None) for c in draws for s in draws[c]], default, sample_rows)
     for index, c in enumerate(draws):
         summary = summarise(no_pid[index * n_draws:(index + 1) * n_draws])
         cells += [{"form": form, "gains": GAIN_LABELS[0], "clearance_mm": c, "metrics": summary} for form in FORMS]
@@ -152,13 +155,13 @@ def heldout_panels(tuned_gains: dict, clearances_mm, n_draws: int = HELDOUT_DRAW
         labels = GAIN_LABELS[1:]
         log(f"fj-bench paper: held-out panels, {form} form ({pid_form}, {pid_reference}) ...")
         cases = [(s, gains[form][label]) for label in labels for c in draws for s in draws[c]]
-        rows = _simulate(cases, controller_gains(pid_form, pid_reference))
+        rows = _simulate(cases, controller_gains(pid_form, pid_reference), sample_rows)
         for li, label in enumerate(labels):
             for ci, c in enumerate(draws):
                 start = (li * len(draws) + ci) * n_draws
                 cells.append({"form": form, "gains": label, "clearance_mm": c,
                               "metrics": summarise(rows[start:start + n_draws])})
-    return {"n_draws": n_draws, "base": base_name, "clearances_mm": list(clearances_mm),
+    return {"n_draws": n_draws, "base": base_name, "clearances_mm": list(clearances_mm), "sample_rows": sample_rows,
             "forms": {form: list(pair) for form, pair in FORMS.items()},
             "gains": {form: {label: (list(v) if v is not None else None) for label, v in g.items()}
                       for form, g in gains.items()}, "cells": cells}

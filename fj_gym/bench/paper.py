@@ -57,7 +57,9 @@ REBUILD_COMMAND = "fj-bench paper"  # with the options the files were written wi
 STUDY_FILE = Path("results/problem_study.md")
 #: Fig 3 / Fig 10 clearances [mm]: the sweep's nonzero ones; 0 mm is the reference
 FIGURE_CLEARANCES_MM = tuple(c for c in SWEEP_CLEARANCES_MM if c > 0)
-DEFAULT_AFSA_BUDGET = 1200  # ~5 min at ~4 evaluations/s on 2 shared cores: the command stays under 10 min
+#: Evaluations of each long run by default: 4 runs (AFSA, CMA-ES × 2 forms) of ~5 min each on 2 shared cores;
+#: the paper's 5,000 is `--afsa-budget 5000` (docs/paper.md).
+DEFAULT_AFSA_BUDGET = 1200
 QUICK_AFSA_BUDGET = 12
 #: Held-out draws of each long run's incumbent with --quick (the default: TuningProblem's 128).
 QUICK_VALIDATION_DRAWS = 2
@@ -325,7 +327,8 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
         controller=controller,
         untuned=untuned, before=window_peaks, ripple=(ripple0, ripple1), vibration=(vib0, vib1, pre0, pre1), modes=(modes_task, modes_demo),
         deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall)
-    path.write_text(with_paper_results(text, results))
+    # the tables are generated from the results file as written, not from the runs in memory
+    path.write_text(with_paper_results(text, json.loads((out / RESULTS_FILE).read_text())))
     files.append(path)
     return files
 

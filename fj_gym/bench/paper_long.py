@@ -93,7 +93,8 @@ def long_run(out: Path, tuner_name: str, form: str, scenario_name: str, budget: 
 
     Returns {"tuner", "form", "history": [{generation, evaluations, best_cost}], "best_gains",
     "best_cost", "validated": (mean, se), "paper_validated": (mean, se), "paper_gains_cost",
-    "zero_gains_cost", "budget", "evaluations", "simulated", "replayed", "wall_s", "log"}.
+    "zero_gains_cost", "budget", "evaluations", "simulated", "replayed", "wall_s", "log"}; wall_s is
+    this call's search (a resumed run's replay is fast), without the validation.
     """
     from optimizers import make
 

@@ -405,6 +405,38 @@ def heldout_section(results: dict) -> list[str]:
     return lines
 
 
+#: The per-joint held-out tables of README.md: (title, metric, unit, the paper's value per joint).
+JOINT_TABLES = (
+    ("Fig 9 per joint: torque ripple after the impact", "ripple_Nmm", "N·mm",
+     tuple(f"{PAPER_AMPLITUDE_BEFORE_NMM if j == 0 else ''} / {after}".strip(" /")
+           for j, after in enumerate(PAPER_AMPLITUDE_AFTER_NMM))),
+    ("Fig 9 per joint: settling time after the impact", "settling_s", "s", ("within 1 s",) * N_JOINTS),
+    ("Table 4 per joint: max spring deflection |θ − q| after the impact", "deflection_mrad", "mrad",
+     tuple(f"{mm} mm" for mm in PAPER_TABLE4_MM)),
+    ("Table 4 per joint: max journal eccentricity", "eccentricity_mm", "mm", tuple(f"{mm} mm" for mm in PAPER_TABLE4_MM)),
+)
+
+
+def heldout_joint_section(results: dict, clearance_mm: float = 0.25) -> list[str]:
+    """README lines: per joint, the paper's value beside every (form, gains) cell at `clearance_mm`."""
+    heldout = results["heldout"]
+    columns = [(PAPER_FORM, label) for label in GAIN_LABELS] + [("default", label) for label in GAIN_LABELS[1:]]
+    lines = [f"### Per joint at c = {clearance_mm:g} mm (held out, mean ± SE)", ""]
+    for title, name, unit, paper in JOINT_TABLES:
+        lines += [f"{title} [{unit}]:", "", "| joint | paper (before / after) | "
+                  + " | ".join(f"{form} form, {label}" for form, label in columns) + " |",
+                  "|---|---|" + "---|" * len(columns)]
+        for j in range(N_JOINTS):
+            values = []
+            for form, label in columns:
+                entry = cell(heldout, form, label, clearance_mm)[name]
+                mean = entry["mean"][j]
+                values.append("n/a" if mean is None else f"{mean:.4g} ± {entry['se'][j]:.2g}")
+            lines.append(f"| {j + 1} | {paper[j]} | " + " | ".join(values) + " |")
+        lines.append("")
+    return lines
+
+
 def long_section(results: dict) -> list[str]:
     """README lines: the long runs' table (tuner, form, budget, in-sample, held-out, gains, wall)."""
     lines = ["## The paper's procedure at its budget: AFSA and CMA-ES in both forms", "",
@@ -425,7 +457,7 @@ def with_paper_results(text: str, results: dict) -> str:
     then the single-episode page `text` (`readme_text`)."""
     title, _, rest = text.partition("\n")
     lines = [title, "", "## Claims of the paper against this model", "", claims_table(results), ""]
-    lines += heldout_section(results) + long_section(results)
+    lines += heldout_section(results) + heldout_joint_section(results) + long_section(results)
     return "\n".join(lines) + rest
 
 

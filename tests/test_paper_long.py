@@ -54,7 +54,10 @@ def test_a_log_of_other_settings_is_refused(tmp_path):
     path.write_text(json.dumps({"tuner": "afsa", "budget": 1200}) + "\n")
     with pytest.raises(ValueError, match="run.jsonl.*budget"):
         read_log(path, header)
-    path.write_text(json.dumps(header) + "\n" + json.dumps({"x": [[1.0, 2.0, 3.0]], "cost": [0.9]}) + "\nnot json\n"
+    batch = json.dumps({"x": [[1.0, 2.0, 3.0]], "cost": [0.9]})
+    path.write_text(json.dumps({**header, "commit": "another"}) + "\n" + batch + "\n")
+    assert read_log(path, header) == {(1.0, 2.0, 3.0): 0.9}  # the commit is recorded, not compared
+    path.write_text(json.dumps(header) + "\n" + batch + "\nnot json\n"
                     + json.dumps({"x": [[4.0, 5.0, 6.0]], "cost": [0.8]}) + "\n")
     with pytest.raises(ValueError, match="line 3"):
         read_log(path, header)

@@ -449,6 +449,10 @@ def long_section(results: dict) -> list[str]:
                      f"| {run['best_cost']:.4f} | {format_values(run['best_gains'])} "
                      f"| {run['validated'][0]:.4f} ± {run['validated'][1]:.4f} (n = {run['validation_draws']}) "
                      f"| {run['paper_validated'][0]:.4f} ± {run['paper_validated'][1]:.4f} | {run['wall_s']:.0f} |")
+    mixed = [f"{r['tuner']}-{r['form']} (started on {str(r['log_commit'])[:10]})" for r in results["long"]
+             if r.get("log_commit") != r.get("commit")]
+    if mixed:
+        lines += ["", "**Resumed on another commit:** " + ", ".join(mixed) + "; rerun from an empty `long/` for one commit."]
     return lines + [""]
 
 

@@ -30,6 +30,8 @@ LONG_TUNERS = ("afsa", "cmaes")
 #: scenario, `scenario_set=None`) or "train" (the mean over the 8 fixed training draws).
 OBJECTIVES = ("single", "train")
 LOG_FOLDER = "long"
+#: The header's commit: recorded (a resume on another commit is reported in the results), not compared.
+COMMIT_KEY = "commit"
 #: Prey tries per behaviour. The paper does not give it; the MATLAB reference's 100 makes one generation cost
 #: up to ~10,000 evaluations (1,000 did not finish generation 1 here), so a few generations need fewer tries.
 DEFAULT_AFSA_TRIES = 3
@@ -44,10 +46,18 @@ def _header(tuner, form, scenario_name, budget, seed, objective, settings) -> di
             "settings": settings}
 
 
+def log_commit(path: Path):
+    """The commit in an evaluation log's header (None if absent or unreadable)."""
+    try:
+        return json.loads(Path(path).read_text().splitlines()[0]).get(COMMIT_KEY)
+    except (OSError, IndexError, json.JSONDecodeError, AttributeError):
+        return None
+
+
 def read_log(path: Path, header: dict) -> dict[tuple, float]:
     """{gains tuple: cost} of an evaluation log written under `header` (empty if the file is
-    absent; ValueError naming the file if its header differs or a line is not JSON). A last line
-    cut short by a kill is dropped."""
+    absent; ValueError naming the file if its header differs, but for the commit, or a line is not
+    JSON). A last line cut short by a kill is dropped."""
     path = Path(path)
     if not path.is_file():
         return {}
@@ -58,8 +68,8 @@ def read_log(path: Path, header: dict) -> dict[tuple, float]:
         found = json.loads(lines[0])
     except json.JSONDecodeError:
         raise ValueError(f"{path}: the first line is not the run's JSON header") from None
-    if found != header:
-        changed = sorted(k for k in set(found) | set(header) if found.get(k) != header.get(k))
+    changed = sorted(k for k in (set(found) | set(header)) - {COMMIT_KEY} if found.get(k) != header.get(k))
+    if changed:
         raise ValueError(f"{path}: written by another run ({', '.join(changed)} differ); "
                          "move it away or pass the same options")
     cache = {}
@@ -93,7 +103,8 @@ def long_run(out: Path, tuner_name: str, form: str, scenario_name: str, budget: 
 
     Returns {"tuner", "form", "history": [{generation, evaluations, best_cost}], "best_gains",
     "best_cost", "validated": (mean, se), "paper_validated": (mean, se), "paper_gains_cost",
-    "zero_gains_cost", "budget", "evaluations", "simulated", "replayed", "wall_s", "log"}; wall_s is
+    "zero_gains_cost", "budget", "evaluations", "simulated", "replayed", "wall_s", "log", "commit",
+    "log_commit"} (the commit now and the one the log was started on); wall_s is
     this call's search (a resumed run's replay is fast), without the validation.
     """
     from optimizers import make
@@ -105,10 +116,14 @@ def long_run(out: Path, tuner_name: str, form: str, scenario_name: str, budget: 
     settings = dict(settings or {})
     path = Path(out) / LOG_FOLDER / f"{tuner_name}-{form}.jsonl"
     path.parent.mkdir(parents=True, exist_ok=True)
+    from .runner import provenance
+
     header = _header(tuner_name, form, scenario_name, budget, seed, objective, settings)
     cache = read_log(path, header)
+    commit = provenance().git_commit
     if not cache:
-        path.write_text(json.dumps(header) + "\n")
+        path.write_text(json.dumps({**header, COMMIT_KEY: commit}) + "\n")
+    started_on = log_commit(path)
     log(f"fj-bench paper: {tuner_name} ({form} form), {budget} evaluations, {len(cache)} in {path} ...")
     problem = _problem(form, scenario_name, budget, seed, objective, validation_size)
     tuner = make(tuner_name, bounds=problem.bounds, seed=seed, budget=budget, **settings)
@@ -155,4 +170,5 @@ def long_run(out: Path, tuner_name: str, form: str, scenario_name: str, budget: 
             "validation_draws": int(held_out.costs.shape[1]),
             "paper_gains_cost": float(single[0]), "zero_gains_cost": float(single[1]), "budget": int(budget),
             "evaluations": charged, "simulated": simulated, "replayed": charged - simulated, "wall_s": wall,
-            "try_number": settings.get("try_number"), "log": str(path)}
+            "try_number": settings.get("try_number"), "log": str(path), "commit": commit,
+            "log_commit": started_on}

@@ -86,8 +86,8 @@ def test_a_tuner_below_its_min_budget_is_left_out_and_the_plan_says_so():
     assert ("afsa-adaptive", "toy", 25) in left_out and ("pso", "toy", 25) not in left_out
     tuners_at = {(c.tuner, c.budget) for c in runner.plan_cells(plan) if c.kind == "tuner"}
     assert ("afsa", 25) not in tuners_at and ("afsa", 250) in tuners_at and ("pso", 25) in tuners_at
-    # a plan or a --tuners list that names a tuner gets it at every budget, as asked
-    assert ("afsa", 25) in {(c.tuner, c.budget) for c in runner.plan_cells(plan, tuners=["afsa"])}
+    # a plan or a --tuners list that names a tuner gets a row at every budget, as asked (afsa: one anytime run)
+    assert ("afsa", 25) in {(c.tuner, b) for c in runner.plan_cells(plan, tuners=["afsa"]) for b in c.reports}
     # and below the rule's reach, a tuner run without a plan still takes its smallest population
     made, _, _ = run_on_toy("pso", 3, 8)
     assert made.swarm_size == 2

@@ -32,7 +32,7 @@ def results(pid_ripple_nmm: float) -> dict:
                               "metrics": summarise(_rows(ripple, 5.0 * c, 0.4))})
     long = [{"tuner": "afsa", "form": form, "best_gains": [10.5, 22.0, 24.0], "evaluations": 5000,
              "validated": (0.9, 0.01), "paper_validated": (1.2, 0.01)} for form in FORMS]
-    return {"heldout": {"n_draws": 4, "cells": cells},
+    return {"heldout": {"n_draws": 4, "clearances_mm": list(CLEARANCES), "cells": cells},
             "modes": {"paper_hz": [1.95, 1.95, 8.61, 32.39, 54.77, 81.41], "default_hz": [4.3, 16, 20, 39, 43, 49],
                       "calibrated_hz": [1.9, 3.1, 8.6, 32.4, 54.8, 81.4], "calibrated_stiffness_range": "4.7e3-9.2e4"},
             "long": long}

@@ -140,9 +140,11 @@ def _table2(results) -> Finding:
 
 
 def _grows_with_clearance(results) -> Finding:
-    stats = [_scalar(cell(results["heldout"], PAPER_FORM, NO_PID, c), "tool_rms_mm") for c in (0.1, 0.25, 0.5)]
+    clearances = results["heldout"]["clearances_mm"]  # the figure clearances the results were built at
+    stats = [_scalar(cell(results["heldout"], PAPER_FORM, NO_PID, c), "tool_rms_mm") for c in clearances]
     grows = all(_lower(a, b) for a, b in zip(stats, stats[1:]))
-    return Finding(", ".join(f"{_pm(s)}" for s in stats) + " mm (c = 0.1, 0.25, 0.5 mm, no PID)", "same runs",
+    return Finding(", ".join(f"{_pm(s)}" for s in stats)
+                   + f" mm (c = {', '.join(f'{c:g}' for c in clearances)} mm, no PID)", "same runs",
                    REPRODUCED if grows else DIFFERS, "RMS tool deviation from the draw's clearance-free run")
 
 
@@ -201,7 +203,7 @@ def _joint6_unchanged(results) -> Finding:
 
 def _closer_to_ideal(results) -> Finding:
     parts, tuned_parts, closer = [], [], True
-    for c in (0.1, 0.25, 0.5):
+    for c in results["heldout"]["clearances_mm"]:
         none = _scalar(cell(results["heldout"], PAPER_FORM, NO_PID, c), "tool_rms_mm")
         paper = _scalar(cell(results["heldout"], PAPER_FORM, PAPER_LABEL, c), "tool_rms_mm")
         tuned = _scalar(cell(results["heldout"], DEFAULT_FORM, TUNED, c), "tool_rms_mm")

@@ -265,3 +265,15 @@ def test_every_task_scenario_is_a_bench_problem_shared_and_per_joint():
         {"toy", "toy-per-joint", "toy-slow"}
     assert plans.PLANS["clearance-sweep"].scenarios == ("clearance-0", "clearance-0.1", "clearance-0.25",
                                                         "clearance-0.5")
+
+
+def test_a_run_folder_names_the_commands_that_wrote_it(tmp_path):
+    from fj_gym.bench.cli import main
+    from fj_gym.bench.storage import recorded_commands
+
+    out = tmp_path / "long"
+    argv = ["run", "toy", "--tuners", "cmaes", "--seeds", "1", "--budget", "12", "--no-progress", "--out", str(out)]
+    assert main(argv) == 0 and main(argv) == 0  # the second resumes: the line is kept once
+    command = f"fj-bench run toy --tuners cmaes --seeds 1 --budget 12 --out {out.as_posix()}"
+    assert recorded_commands(out) == [command]
+    assert f"Rebuilt by `{command}`" in (out / "summary.md").read_text()

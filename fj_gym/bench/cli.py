@@ -158,6 +158,14 @@ def command_list() -> int:
     return 0
 
 
+def run_command(plan_name: str, args, out: Path) -> str:
+    """The `fj-bench run` line that gives these rows: the plan and every option that changes the cells."""
+    options = [("--tuners", args.tuners), ("--scenarios", args.scenarios), ("--task-file", args.task_file),
+               ("--seeds", args.seeds), ("--budget", args.budget)]
+    return " ".join(["fj-bench run", plan_name] + [f"{flag} {value}" for flag, value in options if value]
+                    + ["--out", out.as_posix()])
+
+
 def command_run(args) -> int:
     from . import runner
 
@@ -192,6 +200,9 @@ def command_run(args) -> int:
                               seeds=range(args.seeds) if args.seeds else None,
                               budgets=[args.budget] if args.budget else None,
                               plugins=plans.plugin_modules())
+    from .storage import record_command
+
+    record_command(out, run_command(plan.name, args, out))
     client = _dask_client(args) if args.executor == "dask" else None
     try:
         summary = runner.run_plan(cells, out, workers=args.workers, executor=args.executor, dask_client=client,

@@ -20,7 +20,7 @@ import numpy as np
 from . import stats
 from .cd_diagram import file_name as cd_file_name
 from .cd_diagram import plot_critical_difference
-from .storage import RUNS_FILE, read_runs
+from .storage import RUNS_FILE, read_runs, recorded_commands
 
 PER_JOINT_FIELDS = ("ripple_Nmm", "settling_s", "tracking_rms_mrad")
 #: How summary.md writes a verdict on "better than untuned?".
@@ -282,8 +282,10 @@ def markdown(summaries, rows, directory=None, comparisons=(), known=None) -> str
         lines += [f"- Provenance: every row from commit {commits[0]}, clean tree."]
     sources = sorted({best.source for best in (known or {}).values()})
     report_command = f"fj-bench report {folder}" + "".join(f" --best-known {source}" for source in sources)
+    runs = (recorded_commands(directory) if directory is not None else []) or [
+        f"fj-bench run {' / '.join(plans)} --out {folder}"]
     lines += ["", single_draw_line(groups), "",
-              f"Rebuilt by `fj-bench run {' / '.join(plans)} --out {folder}` (which resumes the rows already in "
+              "Rebuilt by " + " then ".join(f"`{command}`" for command in runs) + " (which resume the rows already in "
               f"runs.jsonl) or, from the rows alone, `{report_command}`.", "",
               f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "
               f"plan(s) {', '.join(plans)}; git commit(s) {', '.join(commits)}.", ""]

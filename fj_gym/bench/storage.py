@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 RUNS_FILE = "runs.jsonl"
+#: the `fj-bench run` command lines that wrote a folder's rows, one per line (`record_command`)
+COMMANDS_FILE = "commands.txt"
 KEY_FIELDS = ("tuner", "scenario", "seed", "budget")
 
 
@@ -114,3 +116,19 @@ class RunStore:
             os.fsync(descriptor)
         finally:
             os.close(descriptor)
+
+
+def record_command(folder, command: str) -> None:
+    """Add ``command`` (the `fj-bench run` line that writes rows into ``folder``) to its COMMANDS_FILE,
+    once: a folder filled by several invocations names each of them."""
+    path = Path(folder) / COMMANDS_FILE
+    known = path.read_text().splitlines() if path.exists() else []
+    if command not in known:
+        with open(path, "a") as handle:
+            handle.write(command + "\n")
+
+
+def recorded_commands(folder) -> list:
+    """The command lines of ``folder``'s COMMANDS_FILE ([] without one)."""
+    path = Path(folder) / COMMANDS_FILE
+    return [line for line in path.read_text().splitlines() if line.strip()] if path.exists() else []

@@ -17,14 +17,18 @@ first `--eval-draws` draws of its validation set:
 2. **Training that cannot end below its start**: each policy starts at its seed's best constant
    (`baselines.rl.initial_policy`), with an exploration scale chosen by a sweep
    (`--sigmas`, one seed, `--sweep-timesteps`), keeps its best model on selection scenarios
-   (`SELECTION`, disjoint from the held-out ones) that every learning-curve point, t = 0 included,
-   is scored on; PPO and SAC (`--algos`), `--seeds` each.
+   (`SELECTION`, disjoint from the held-out ones, on validation draws from `SELECTION_FIRST_DRAW`
+   on, disjoint from the scored draws) that every learning-curve point, t = 0 included, is
+   scored on; PPO and SAC (`--algos`), `--seeds` each. The training mix draws one clearance for
+   every joint (`MIX_CLEARANCE_MM`) and a payload (`MIX_PAYLOAD_KG`): scenarios of the shape of
+   the held-out ones, the lookup's grid points and the oracle's.
 3. **Seed-aware statistics** (rliable-style, Agarwal et al. 2021): IQM over seeds with a
    percentile-bootstrap 95% CI; each verdict from the CI of the paired per-seed difference
    policy − baseline (better / worse where the CI excludes 0, else a tie).
 4. **The gain scheduler** (gains every `--segment-s`), trained on `paper`'s training draws from
    the constant it starts at, against untuned and the constant with the same statistics; its
-   best model is kept on validation draws the score never uses (`SCHEDULER_SELECTION_DRAWS`).
+   best model is kept on validation draws the score never uses (from `SELECTION_FIRST_DRAW` on, as
+   for the amortized policy), its exploration scale from a sweep of its own (`--scheduler-sigmas`).
 
 Full run (about 9 h on 2 cores; resumes)::
 
@@ -50,15 +54,19 @@ sys.path.insert(0, str(ROOT))
 
 from fj_gym.constants import PAPER_GAINS  # noqa: E402 - after the checkout is on the path
 
-#: held-out (clearance [mm], payload [kg]) pairs: inside the training ranges, never a training draw
+#: held-out (clearance [mm] in every joint, payload [kg]) pairs: inside the training ranges, never a training draw
 HELD_OUT = ((0.05, 1.0), (0.2, 4.0), (0.35, 0.5), (0.45, 3.0))
 #: the pairs a policy's best model is chosen on (disjoint from HELD_OUT)
 SELECTION = ((0.1, 2.5), (0.3, 1.5), (0.4, 4.5))
-RANDOMIZE = {"clearance_mm": (0.0, 0.5), "payload_kg": (0.0, 5.0)}
+#: the training mix: one clearance [mm] for every joint (drawn as one `clearance_scale` on the
+#: scenario's, so each draw keeps the per-joint jitter of a HELD_OUT draw) and the payload [kg]
+MIX_CLEARANCE_MM = (0.0, 0.5)
+MIX_PAYLOAD_KG = (0.0, 5.0)
 LOOKUP_CLEARANCES_MM = (0.0, 0.25, 0.5)
 LOOKUP_PAYLOADS_KG = (0.0, 2.5, 5.0)
-#: validation draws the scheduler's best model is chosen on: after every draw a score uses
-SCHEDULER_SELECTION_DRAWS = range(48, 64)
+#: the first validation draw a best model is chosen on (amortized and scheduler): the scores use
+#: draws 0 .. --eval-draws - 1 below it, so selection and scoring never share a draw's impact or seed
+SELECTION_FIRST_DRAW = 48
 UNTUNED_GAINS = (0.0, 0.0, 0.0)
 #: training draws of one evaluation of a constant on the whole mix (twice the bench's 8: the mix is broad)
 MIX_TRAIN_SIZE = 16
@@ -74,14 +82,26 @@ def scenarios(scenario: str, pairs) -> list[dict]:
     return [{"scenario": scenario, "clearance_mm": c, "payload_kg": p} for c, p in pairs]
 
 
+def scheduler_scored(args) -> dict:
+    """The scheduler's scored scenario: `--scenario` in scheduling mode (its validation draws)."""
+    return {"scenario": args.scenario, "segment_s": args.segment_s, "mode": "scheduling"}
+
+
 def mix_env(args) -> dict:
-    """The amortized policy's training mix: a fixed sample of the RANDOMIZE ranges."""
+    """The amortized policy's training mix: a fixed sample of `mix_scenario`'s ranges."""
     return {**mix_scenario(args), "scenario_set": "train", "set_size": args.amortized_draws}
 
 
 def mix_scenario(args) -> dict:
     """The training mix as a TuningProblem's env: its training set draws MIX_TRAIN_SIZE scenarios of the ranges."""
-    return {"scenario": args.scenario, "randomize": {k: list(v) for k, v in RANDOMIZE.items()}}
+    from fj_gym.task.scenario import make_scenario
+
+    clearance = make_scenario(args.scenario).clearance_mm
+    if not (np.ptp(clearance) == 0 and clearance[0] > 0):
+        raise SystemExit(f"rl_study: --scenario {args.scenario!r} needs one nonzero clearance in every joint "
+                         f"(the mix scales it), got {clearance.tolist()} mm")
+    scale = [bound / float(clearance[0]) for bound in MIX_CLEARANCE_MM]
+    return {"scenario": args.scenario, "randomize": {"clearance_scale": scale, "payload_kg": list(MIX_PAYLOAD_KG)}}
 
 
 # ------------------------------------------------------------- constant gains
@@ -144,17 +164,37 @@ def cached_unit(units: Path, name: str, compute):
     if path.exists():
         return json.loads(path.read_text())
     value = json.loads(json.dumps(compute(), default=str))
+    failed = sorted({row["error"] for row in _rows_of(value) if row.get("error")})
+    if failed:  # never kept: a rerun computes it again instead of failing in the report
+        raise RuntimeError(f"rl_study: unit {name} has failed evaluations: {'; '.join(failed)}")
+    write_atomically(path, json.dumps(value, separators=(",", ":")) + "\n")
+    return value
+
+
+def write_atomically(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     scratch = path.with_suffix(".tmp")
-    scratch.write_text(json.dumps(value, separators=(",", ":")) + "\n")
+    scratch.write_text(text)
     scratch.replace(path)
-    return value
+
+
+def _rows_of(value):
+    """Every evaluation row (a dict with "val_cost" or "error") inside a unit's JSON value."""
+    if isinstance(value, dict):
+        if "val_cost" in value or "error" in value:
+            yield value
+        for item in value.values():
+            yield from _rows_of(item)
+    elif isinstance(value, list):
+        for item in value:
+            yield from _rows_of(item)
 
 
 #: the settings a finished unit depends on; a `--units` folder holds units of one setting only
 UNIT_SETTINGS = ("scenario", "amortized_timesteps", "amortized_draws", "scheduler_timesteps", "segment_s", "n_envs",
                  "constant_tuner", "constant_budget", "lookup_budget", "oracle_budget", "eval_draws",
-                 "selection_draws", "eval_every", "sigmas", "sweep_timesteps")
+                 "selection_draws", "eval_every", "sigmas", "sweep_timesteps", "scheduler_sigmas",
+                 "scheduler_sweep_timesteps", "scheduler_eval_every")
 
 
 def check_unit_settings(units: Path, args, commit: str | None) -> None:
@@ -169,8 +209,7 @@ def check_unit_settings(units: Path, args, commit: str | None) -> None:
         if changed:
             raise SystemExit(f"rl_study: --units {units} holds units made with other {', '.join(changed)}; "
                              "pass those settings again, check out that commit, or use a fresh --units")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(settings, indent=1) + "\n")
+    write_atomically(path, json.dumps(settings, indent=1) + "\n")
 
 
 def machine_record(n_envs: int) -> dict:
@@ -229,17 +268,17 @@ def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float,
 
     shutil.rmtree(out, ignore_errors=True)  # a run the last, interrupted study left unfinished
     if kind == "amortized":
-        env_kwargs, mode = mix_env(args), "tuning"
-        selection, first_draw = scenarios(args.scenario, SELECTION), 0
+        env_kwargs, mode, eval_every = mix_env(args), "tuning", args.eval_every
+        selection = scenarios(args.scenario, SELECTION)
         scored = scenarios(args.scenario, HELD_OUT)
     else:
         env_kwargs = {"scenario": args.scenario, "scenario_set": "train", "segment_s": args.segment_s}
         mode, selection = "scheduling", [{"scenario": args.scenario, "segment_s": args.segment_s}]
-        first_draw = SCHEDULER_SELECTION_DRAWS.start
-        scored = [{"scenario": args.scenario, "segment_s": args.segment_s, "mode": "scheduling"}]
+        eval_every = args.scheduler_eval_every
+        scored = [scheduler_scored(args)]
     config = TrainConfig(algo=algo, mode=mode, out=str(out), seed=seed, timesteps=timesteps, n_envs=args.n_envs,
                          env_kwargs=env_kwargs, eval_scenarios=selection, eval_draws=args.selection_draws,
-                         eval_first_draw=first_draw, eval_every=args.eval_every, start_gains=tuple(start_gains),
+                         eval_first_draw=SELECTION_FIRST_DRAW, eval_every=eval_every, start_gains=tuple(start_gains),
                          start_sigma=sigma, keep_best=True, progress=not args.no_progress)
     machine = machine_record(args.n_envs)
     summary = train(config)
@@ -267,23 +306,34 @@ def run_study(args) -> dict:
     record = {"args": vars(args), "baselines": baselines(args, units), "sweep": {}, "runs": []}
     starts = {"amortized": [c["tuned"]["gains"] for c in record["baselines"]["constant"]]}
     if "scheduler" in args.kinds:
+        record["scheduler_untuned"] = cached_unit(units, "scheduler-untuned", lambda: scheduler_untuned(args))
         record["scheduler_constant"] = [cached_unit(units, f"scheduler-constant-{seed}",
                                                     lambda: scheduler_constant(args, seed)) for seed in range(args.seeds)]
         starts["scheduler"] = [c["tuned"]["gains"] for c in record["scheduler_constant"]]
     for algo in args.algos:
-        sweep = [cached_unit(units, f"sweep-{algo}-{sigma:g}", lambda: train_unit(
-            args, algo, "amortized", SWEEP_SEED, starts["amortized"][0], sigma, args.sweep_timesteps,
-            work / f"sweep-{algo}-{sigma:g}")) for sigma in args.sigmas]
-        record["sweep"][algo] = sweep
-        sigma = min(sweep, key=lambda run: run["summary"]["best_selection_cost"])["sigma"]
         for kind in args.kinds:
             if kind == "scheduler" and algo not in args.scheduler_algos:
                 continue
+            sigma = exploration_sweep(args, record, algo, kind, starts[kind][0], units, work)
             timesteps = args.amortized_timesteps if kind == "amortized" else args.scheduler_timesteps
             for seed in range(args.seeds):
                 record["runs"].append(cached_unit(units, f"{kind}-{algo}-{seed}", lambda: train_unit(
                     args, algo, kind, seed, starts[kind][seed], sigma, timesteps, work / f"{kind}-{algo}-{seed}")))
     return record
+
+
+def exploration_sweep(args, record: dict, algo: str, kind: str, start_gains, units: Path, work: Path) -> float:
+    """One training run (seed SWEEP_SEED, from seed 0's start) per σ of the kind's sweep, kept in
+    record["sweep"]; the σ of the best selection J. The scheduler sweeps its own, smaller scales: a
+    per-segment σ of 0.1 already costs tens of J in one episode (baselines/rl/hyperparams/ppo.yml)."""
+    sigmas, timesteps = ((args.sigmas, args.sweep_timesteps) if kind == "amortized"
+                         else (args.scheduler_sigmas, args.scheduler_sweep_timesteps))
+    label = algo if kind == "amortized" else f"scheduler-{algo}"  # the amortized units keep their names
+    sweep = [cached_unit(units, f"sweep-{label}-{sigma:g}", lambda: train_unit(
+        args, algo, kind, SWEEP_SEED, start_gains, sigma, timesteps, work / f"sweep-{label}-{sigma:g}"))
+        for sigma in sigmas]
+    record["sweep"][f"{algo} ({kind})"] = sweep
+    return min(sweep, key=lambda run: run["summary"]["best_selection_cost"])["sigma"]
 
 
 def scheduler_constant(args, seed: int) -> dict:
@@ -292,10 +342,17 @@ def scheduler_constant(args, seed: int) -> dict:
 
     tuned = tune_constant([{"scenario": args.scenario}], args.constant_tuner, args.constant_budget, seed,
                           also={"no-pid": UNTUNED_GAINS, "paper": PAPER_GAINS})
-    rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"),
-                              [{"scenario": args.scenario, "segment_s": args.segment_s, "mode": "scheduling"}],
+    rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), [scheduler_scored(args)],
                               draws=range(args.eval_draws), kind="reference")
     return {"seed": seed, "tuned": tuned, "rows": rows}
+
+
+def scheduler_untuned(args) -> dict:
+    """No PID, scored like the scheduler: measured, not assumed 1 (barrier violations add to J)."""
+    from baselines.rl.evaluate import ConstantGains, evaluate_predictor
+
+    return {"rows": evaluate_predictor(ConstantGains(UNTUNED_GAINS, "untuned"), [scheduler_scored(args)],
+                                       draws=range(args.eval_draws), kind="reference")}
 
 
 def ship_policy(run_dir: Path, rows: list[dict], target: Path, kind: str) -> None:
@@ -414,10 +471,10 @@ def sweep_lines(record: dict) -> list:
     lines = ["## Exploration sweep", "",
              f"One seed ({SWEEP_SEED}) per σ, from seed 0's constant; best selection J (t = 0 is the start):", "",
              "| algorithm | σ | best selection J | at step | start (t = 0) |", "|---|---|---|---|---|"]
-    for algo, sweep in record["sweep"].items():
+    for label, sweep in record["sweep"].items():
         for run in sweep:
             summary = run["summary"]
-            lines.append(f"| {algo} | {run['sigma']:g} | {summary['best_selection_cost']:.4f} | "
+            lines.append(f"| {label} | {run['sigma']:g} | {summary['best_selection_cost']:.4f} | "
                          f"{summary['best_timesteps']:,} | {summary['learning_curve'][0]['val_cost']:.4f} |")
     return lines + [""]
 
@@ -429,14 +486,16 @@ def scheduler_lines(record: dict, args) -> list:
     lines = ["## Gain scheduler", "",
              f"Gains every {args['segment_s']} s, trained on `{args['scenario']}`'s training draws from the seed's "
              f"best constant of `{args['scenario']}` ({args['constant_tuner']}, {args['constant_budget']} evaluations); "
-             f"best model on validation draws {SCHEDULER_SELECTION_DRAWS.start}-{SCHEDULER_SELECTION_DRAWS.stop - 1}, "
-             f"scored on draws 0-{args['eval_draws'] - 1}.", "",
+             f"best model on validation draws {SELECTION_FIRST_DRAW}-{SELECTION_FIRST_DRAW + args['selection_draws'] - 1}, "
+             f"scored on draws 0-{args['eval_draws'] - 1}; exploration σ = {runs[0]['sigma']:g} (its sweep above). "
+             "Untuned is measured in scheduling mode on the same draws.", "",
              "| algorithm | IQM J [95% CI] | vs untuned | vs its constant (start) | throughput |", "|---|---|---|---|---|"]
     for algo in sorted({r["algo"] for r in runs}):
         mine = [r for r in runs if r["algo"] == algo]
         policy = seed_costs([r["rows"] for r in mine])
         constant = seed_costs([record["scheduler_constant"][r["seed"]]["rows"] for r in mine])
-        lines.append(f"| {algo} | {iqm_ci(policy)} | {verdict_cell(policy, np.ones(len(mine)))} | "
+        untuned = np.full(len(mine), seed_costs([record["scheduler_untuned"]["rows"]])[0])
+        lines.append(f"| {algo} | {iqm_ci(policy)} | {verdict_cell(policy, untuned)} | "
                      f"{verdict_cell(policy, constant)} | {throughput(mine)} |")
     return lines + [""]
 
@@ -500,7 +559,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--amortized-draws", type=int, default=256)
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--sweep-timesteps", type=int, default=4_096)
-    parser.add_argument("--sigmas", default="0.05,0.15,0.3", help="exploration scales of the sweep")
+    parser.add_argument("--sigmas", default="0.05,0.15,0.3", help="exploration scales of the amortized sweep")
+    parser.add_argument("--scheduler-sigmas", default="0.02,0.05,0.1", help="exploration scales of the scheduler's sweep")
+    parser.add_argument("--scheduler-sweep-timesteps", type=int, default=16_384)
     parser.add_argument("--segment-s", type=float, default=0.1)
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--constant-tuner", default="cmaes")
@@ -509,7 +570,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--oracle-budget", type=int, default=200)
     parser.add_argument("--eval-draws", type=int, default=48)
     parser.add_argument("--selection-draws", type=int, default=16)
-    parser.add_argument("--eval-every", type=int, default=512)
+    parser.add_argument("--eval-every", type=int, default=512, help="learning-curve step of the amortized runs")
+    parser.add_argument("--scheduler-eval-every", type=int, default=2_048,
+                        help="learning-curve step of the scheduler (a point costs --selection-draws episodes)")
     parser.add_argument("--out", default=str(ROOT / "results"))
     parser.add_argument("--work", default=str(ROOT / "runs" / "rl-study"))
     parser.add_argument("--units", default=None, help="finished units' JSON (default: <--out>/rl_units)")
@@ -527,24 +590,32 @@ def parse_args(argv=None):
         args.seeds, args.scenario, args.amortized_timesteps, args.scheduler_timesteps = 2, "short", 32, 32
         args.sweep_timesteps, args.n_envs, args.eval_draws, args.selection_draws, args.eval_every = 16, 4, 2, 2, 16
         args.constant_budget, args.lookup_budget, args.oracle_budget, args.amortized_draws = 3, 2, 2, 8
+        args.scheduler_sweep_timesteps, args.scheduler_eval_every = 16, 16
     args.algos = [name for name in args.algos.split(",") if name]
     args.scheduler_algos = [name for name in args.scheduler_algos.split(",") if name]
     args.kinds = [name for name in args.kinds.split(",") if name]
-    try:
-        args.sigmas = [float(value) for value in args.sigmas.split(",") if value]
-    except ValueError:
-        parser.error(f"--sigmas: expected comma-separated numbers, got {args.sigmas!r}")
+    for name in ("sigmas", "scheduler_sigmas"):
+        text = getattr(args, name)
+        try:
+            values = [float(value) for value in text.split(",") if value]
+        except ValueError:
+            parser.error(f"--{name.replace('_', '-')}: expected comma-separated numbers, got {text!r}")
+        if not values or min(values) <= 0:
+            parser.error(f"--{name.replace('_', '-')}: expected positive numbers, got {text!r}")
+        setattr(args, name, values)
     for name, values, allowed in (("--algos", args.algos, ("ppo", "sac", "td3")),
                                   ("--scheduler-algos", args.scheduler_algos, ("ppo", "sac", "td3")),
                                   ("--kinds", args.kinds, ("amortized", "scheduler"))):
         unknown = sorted(set(values) - set(allowed))
         if unknown or not values and name != "--scheduler-algos":
             parser.error(f"{name}: expected some of {', '.join(allowed)}, got {','.join(values) or 'none'}")
-    if not args.sigmas or min(args.sigmas) <= 0:
-        parser.error(f"--sigmas: expected positive numbers, got {args.sigmas}")
-    for name in ("seeds", "constant_budget", "lookup_budget", "oracle_budget", "eval_draws", "selection_draws"):
+    for name in ("seeds", "constant_budget", "lookup_budget", "oracle_budget", "eval_draws", "selection_draws",
+                 "scheduler_sweep_timesteps", "scheduler_eval_every"):
         if getattr(args, name) < 1:
             parser.error(f"--{name.replace('_', '-')}: expected an integer >= 1, got {getattr(args, name)}")
+    if args.eval_draws > SELECTION_FIRST_DRAW:
+        parser.error(f"--eval-draws: at most {SELECTION_FIRST_DRAW} (the selection draws start there), "
+                     f"got {args.eval_draws}")
     return args
 
 

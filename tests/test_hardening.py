@@ -357,6 +357,38 @@ def test_accepted_randomize_ranges_give_a_valid_scenario_at_every_draw():
         assert scenario.impact_time_s + scenario.impact_duration_s <= base.duration_s + 1e-12
 
 
+def test_clearance_scale_draws_one_factor_for_every_joint_of_a_set_draw():
+    from fj_gym.task.scenario_sets import scenario_set
+
+    base = make_scenario("paper", clearance_mm=0.25)
+    plain = scenario_set(base, "train", 4)
+    scaled = scenario_set(base, "train", 4, ranges={"clearance_scale": (0.0, 2.0)})
+    for one, other in zip(plain, scaled):
+        factors = other.clearance_mm / one.clearance_mm  # the set's per-joint jitter is kept
+        assert np.allclose(factors, factors[0]) and 0.0 <= factors[0] <= 2.0
+    # the other keys' draws keep their bits (the new key comes last in RANDOMIZABLE)
+    payload = scenario_set(base, "train", 4, ranges={"payload_kg": (0.0, 5.0)})
+    both = scenario_set(base, "train", 4, ranges={"payload_kg": (0.0, 5.0), "clearance_scale": (0.0, 2.0)})
+    assert [d.payload_kg for d in payload] == [d.payload_kg for d in both]
+
+
+@pytest.mark.parametrize("ranges, message", [
+    ({"clearance_scale": (0.0, 5.0)}, r"^randomize\['clearance_scale'\]: must lie in \[0.0, 4.0\]"),
+    ({"clearance_scale": (0.5, 0.2)}, r"^randomize\['clearance_scale'\]: need lo <= hi"),
+    ({"clearance_scale": (0.0, 2.0), "clearance_mm": (0.0, 0.5)}, r"give one of them"),
+])
+def test_bad_clearance_scale_ranges_name_the_key(ranges, message):
+    with pytest.raises(ValueError, match=message):
+        check_options({"randomize": ranges}, make_scenario("short"))
+
+
+def test_a_clearance_scale_past_the_clearance_limit_names_the_key():
+    base = make_scenario("short", clearance_mm=2.0)
+    options = check_options({"randomize": {"clearance_scale": (0.0, 3.0)}}, base)
+    with pytest.raises(ValueError, match=r"^randomize\['clearance_scale'\]: its upper end makes a clearance of 6 mm"):
+        apply_options(base, options, np.random.default_rng(0))
+
+
 def test_scheduling_time_never_passes_the_episode_end():
     env = FlexJointClearanceEnv(scenario=TINY, mode="scheduling", segment_s=0.2)
     env.reset(seed=0)

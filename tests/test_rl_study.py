@@ -41,7 +41,9 @@ def test_a_units_folder_refuses_other_settings_and_another_commit(rl_study, tmp_
     (["--algos", "dqn"], "--algos: expected some of ppo, sac, td3"),
     (["--sigmas", "0.1,x"], "--sigmas: expected comma-separated numbers"),
     (["--sigmas", "0"], "--sigmas: expected positive numbers"),
-    (["--constant-budget", "0"], "--constant-budget: expected an integer >= 1")])
+    (["--constant-budget", "0"], "--constant-budget: expected an integer >= 1"),
+    (["--scheduler-sigmas", "0.05,-1"], "--scheduler-sigmas: expected positive numbers"),
+    (["--eval-draws", "49"], "--eval-draws: at most 48 (the selection draws start there)")])
 def test_bad_arguments_are_named(rl_study, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
         rl_study.parse_args(argv)
@@ -77,8 +79,9 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
     return {"args": args, "runs": runs,
             "baselines": {"untuned": _rows(1.0), "constant": constants, "lookup": {"rows": _rows(0.93)},
                           "oracle": [{"row": row} for row in _rows(0.9)]},
-            "sweep": {"ppo": [{"sigma": 0.1, "summary": summary(policy_cost)},
-                              {"sigma": 0.3, "summary": summary(policy_cost + 0.1)}]},
+            "sweep": {"ppo (amortized)": [{"sigma": 0.1, "summary": summary(policy_cost)},
+                                          {"sigma": 0.3, "summary": summary(policy_cost + 0.1)}]},
+            "scheduler_untuned": {"rows": _rows(1.02, 1)},
             "scheduler_constant": [{"rows": _rows(0.95 + 0.01 * s, 1)} for s in range(5)]}
 
 
@@ -93,6 +96,36 @@ def test_the_report_answers_each_baseline_from_the_paired_ci(rl_study, tmp_path,
     assert "| (a) untuned | better, " in text or policy_cost > 1.0
     worse_seeds = 5 if policy_cost > 0.95 else 0
     assert f"Seeds that end worse than their start on the held-out scenarios: {worse_seeds} of 5" in text
-    assert "| ppo | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
+    assert "| ppo (amortized) | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_a_unit_with_a_failed_evaluation_is_not_kept(rl_study, tmp_path):
+    def compute():
+        return {"rows": [{"val_cost": 0.9}, {"scenario": "x", "error": "ValueError: boom"}]}
+
+    with pytest.raises(RuntimeError, match="unit bad has failed evaluations: ValueError: boom"):
+        rl_study.cached_unit(tmp_path, "bad", compute)
+    assert not (tmp_path / "bad.json").exists()
+
+
+def test_the_mix_draws_one_clearance_for_every_joint_of_the_held_out_range(rl_study):
+    from fj_gym.task.scenario import make_scenario
+    from fj_gym.task.scenario_sets import scenario_set
+
+    args = rl_study.parse_args([])
+    mix = rl_study.mix_scenario(args)
+    draws = scenario_set(make_scenario(args.scenario), "train", 64, ranges=mix["randomize"])
+    means = np.array([d.clearance_mm.mean() for d in draws])
+    spread = np.array([d.clearance_mm.max() / max(d.clearance_mm.min(), 1e-12) for d in draws])
+    low, high = rl_study.MIX_CLEARANCE_MM
+    assert np.all(spread <= 1.2 / 0.8 + 1e-9)  # one clearance, times the set's +-20% per-joint jitter
+    clearances = [pair[0] for pair in rl_study.HELD_OUT + rl_study.SELECTION]
+    assert means.min() < min(clearances) and means.max() > max(clearances)  # the mix covers them
+    assert 0.8 * low <= means.min() and means.max() <= 1.2 * high
+
+
+def test_selection_and_scored_draws_never_meet(rl_study):
+    args = rl_study.parse_args([])
+    assert args.eval_draws <= rl_study.SELECTION_FIRST_DRAW

@@ -510,13 +510,14 @@ def train(config: TrainConfig, plan: RunPlan | None = None) -> dict:
 
 
 def final_evaluation(config: TrainConfig, plan: RunPlan, model, vec_normalize, train_wall_s: float) -> list[dict]:
-    """Rows of the trained policy and of the paper's gains on the held-out draws (none if eval_draws is 0)."""
+    """Rows of the trained policy and of the paper's gains on the evaluation draws (eval_draws of them
+    from eval_first_draw on; none if eval_draws is 0)."""
     from .evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
 
     if not config.eval_draws:
         return []
     policy = NormalizedPolicy(model, vec_normalize, f"{config.algo}-{config.mode}-policy")
-    draws = range(config.eval_draws)
+    draws = range(config.eval_first_draw, config.eval_first_draw + config.eval_draws)
     rows = evaluate_predictor(policy, plan.eval_scenarios, seeds=(config.seed,), draws=draws,
                               extra={"train_timesteps": int(model.num_timesteps), "train_wall_s": train_wall_s})
     dim = model.action_space.shape[0]

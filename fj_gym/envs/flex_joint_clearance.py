@@ -148,7 +148,8 @@ class FlexJointClearanceEnv(gym.Env):
     `impact_duration_s` ([1e-3, 0.1]), `impact_direction` (3-vector),
     `friction_scale` ([0, 5]) and `randomize`, a dict `{key: (lo, hi)}` over
     `clearance_mm`, `payload_kg`, `impact_peak_N`, `impact_time_s`,
-    `impact_duration_s`, `friction_scale`. A bad key or value raises
+    `impact_duration_s`, `friction_scale` and `clearance_scale` ([0, 4], one
+    factor on every joint's clearance; not with `clearance_mm`). A bad key or value raises
     `ValueError` naming the key; a randomize range is checked whole (both
     ends and the impact-window constraints) when it is given.
 

@@ -23,6 +23,7 @@ LIMITS = {
     "impact_peak_N": (0.0, 2000.0),   # [N]
     "impact_duration_s": (1e-3, 0.1),  # [s]
     "friction_scale": (0.0, 5.0),     # [-] multiplies μ_s and μ_d
+    "clearance_scale": (0.0, 4.0),    # [-] randomize only: multiplies every joint's clearance
 }
 #: Keys `reset(options=...)` takes. impact_time_s must lie in [ramp_s, T - impact_duration_s] of the
 #: scenario (the motion's ramp-in ends before the impact, and the pulse ends by the episode end T);
@@ -96,6 +97,8 @@ def _ranges(scenario: Scenario, ranges) -> dict:
         _in_limits(key, lo, scenario, f"randomize[{key!r}]")
         _in_limits(key, hi, scenario, f"randomize[{key!r}]")
         checked[key] = (lo, hi) if key == "clearance_mm" else (float(lo[0]), float(hi[0]))
+    if "clearance_mm" in checked and "clearance_scale" in checked:
+        raise ValueError("randomize['clearance_mm'] and randomize['clearance_scale']: give one of them, not both")
     return checked
 
 
@@ -202,11 +205,26 @@ def check_derived(base: Scenario, options: dict) -> None:
         labels = " and ".join(label for label in (t_label, d_label) if label) or "impact_time_s"
         raise ValueError(f"{labels}: the impact pulse must end by the episode end T = {end:g} s on scenario "
                          f"{base.name!r}; the latest pulse is [{t_hi:g}, {t_hi + d_hi:g}] s")
+    _check_scaled_clearance(base, options)
     fixed = {key: value for key, value in options.items() if key != "randomize"}
     try:
         base.replace(**fixed)
     except ValueError as error:  # any further cross-field check of Scenario, led by the user's keys
         raise ValueError(f"{', '.join(fixed)}: {error}") from None
+
+
+def _check_scaled_clearance(base: Scenario, options: dict) -> None:
+    """A clearance_scale range must keep every joint's clearance (the fixed option's, else the
+    scenario's) within clearance_mm's limit at its upper end."""
+    ranges = options.get("randomize") or {}
+    if "clearance_scale" not in ranges:
+        return
+    clearance = options["clearance_mm"] if options.get("clearance_mm") is not None else base.clearance_mm
+    largest = float(np.max(clearance)) * ranges["clearance_scale"][1]
+    limit = LIMITS["clearance_mm"][1]
+    if largest > limit:
+        raise ValueError(f"randomize['clearance_scale']: its upper end makes a clearance of {largest:g} mm, "
+                         f"above clearance_mm's limit of {limit:g} mm")
 
 
 def apply_options(base: Scenario, options: dict, rng: np.random.Generator) -> Scenario:

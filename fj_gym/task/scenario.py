@@ -571,15 +571,20 @@ def make_scenario(name: str = "paper", **overrides) -> Scenario:
 
 
 # ------------------------------------------------------------ randomization
+#: The keys a randomize dict takes: Scenario fields, and `clearance_scale` [-], one factor on every
+#: joint's clearance (the scenario's own, jittered by its set), so that a draw keeps the shape of a
+#: scenario given one clearance for all joints. New keys go last: the draws of the others keep their bits.
 RANDOMIZABLE = ("clearance_mm", "payload_kg", "impact_peak_N", "impact_time_s", "impact_duration_s",
-                "friction_scale")
+                "friction_scale", "clearance_scale")
 
 
 def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Scenario:
     """A copy with some fields drawn uniformly from [lo, hi] using `rng`.
 
     ranges: {field: (lo, hi)} for fields in RANDOMIZABLE. clearance_mm draws
-    each joint independently; its lo and hi may be scalars or 6 values. Draws
+    each joint independently; its lo and hi may be scalars or 6 values.
+    clearance_scale draws one factor that multiplies every joint's clearance
+    (not with clearance_mm: ValueError naming both). Draws
     happen in the fixed order of RANDOMIZABLE (not the dict's order), then a
     new seed is drawn, so the result depends only on the generator's state
     and the ranges. Unknown keys, nonfinite bounds or lo > hi raise
@@ -590,6 +595,8 @@ def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Sc
     unknown = [key for key in ranges if key not in RANDOMIZABLE]
     if unknown:
         raise ValueError(f"unknown randomization key {unknown[0]!r}; valid keys: {', '.join(RANDOMIZABLE)}")
+    if "clearance_mm" in ranges and "clearance_scale" in ranges:
+        raise ValueError("clearance_mm and clearance_scale: randomize one of them, not both")
     changes = {}
     for key in RANDOMIZABLE:
         if key not in ranges:
@@ -610,7 +617,10 @@ def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Sc
         if np.any(lo > hi):
             raise ValueError(f"{key}: need lo <= hi (got {ranges[key]!r})")
         value = rng.uniform(lo, hi, size=size)
-        changes[key] = value if size else float(value)
+        if key == "clearance_scale":
+            changes["clearance_mm"] = scenario.clearance_mm * float(value)
+        else:
+            changes[key] = value if size else float(value)
     changes["seed"] = int(rng.integers(0, 2 ** 31 - 1))
     name = scenario.name if scenario.name.endswith("~random") else f"{scenario.name}~random"
     return scenario.replace(name=name, **changes)

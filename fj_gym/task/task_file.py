@@ -124,7 +124,7 @@ _SET_KEYS = {
     "ranges": Key("table", "", "fields drawn uniformly from [lo, hi] in every draw (see [<set>.ranges])"),
 }
 _RANGE_UNITS = {"clearance_mm": "mm", "payload_kg": "kg", "impact_peak_N": "N", "impact_time_s": "s",
-                "impact_duration_s": "s", "friction_scale": "-"}
+                "impact_duration_s": "s", "friction_scale": "-", "clearance_scale": "-"}
 for _set_name in SET_NAMES:
     SCHEMA[_set_name] = dict(_SET_KEYS)
     SCHEMA[f"{_set_name}.ranges"] = {name: Key("range", _RANGE_UNITS[name], "[lo, hi] (clearance: numbers or 6)",

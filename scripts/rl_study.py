@@ -403,6 +403,24 @@ def learning_curves(runs) -> tuple:
     return steps, np.array([[point["val_cost"] for point in curve[:length]] for curve in curves])
 
 
+def flatness_line(runs) -> str:
+    """Has the learning curve flattened? The per-seed change of selection J over the second half of
+    training, its mean and bootstrap CI over seeds: a CI that holds 0 is flat within the noise."""
+    from fj_gym.bench import stats
+
+    steps, values = learning_curves(runs)
+    if len(steps) < 3:
+        return "Learning curve: too few points to tell whether it flattened."
+    half = int(np.argmin(np.abs(steps - steps[-1] / 2)))
+    change = values[:, -1] - values[:, half]
+    low, high = stats.bootstrap_ci(change, np.mean)
+    state = ("flat within the noise" if low <= 0 <= high else "still falling: more steps could lower it"
+             if high < 0 else "rising: the kept best model is earlier")
+    return (f"Learning curve (selection J, IQM over seeds): {stats.iqm(values[:, 0]):.4f} at t = 0, "
+            f"{stats.iqm(values[:, half]):.4f} at {steps[half]:,} steps, {stats.iqm(values[:, -1]):.4f} at "
+            f"{steps[-1]:,}; over the second half J moves by {change.mean():+.4f} [{low:+.4f}, {high:+.4f}]: {state}.")
+
+
 def throughput(runs) -> str:
     """Median training throughput: env steps and closed-loop episodes per second of training wall
     (`fj-train`'s summary: the learning curve's scoring left out)."""
@@ -464,7 +482,7 @@ def policy_lines(record: dict, args, algo: str) -> list:
             f"| (c) lookup | {verdict_cell(policy, fixed['lookup'])} |",
             f"| (d) oracle (distance) | {verdict_cell(policy, fixed['oracle'])} |", "",
             f"Seeds that end worse than their start on the held-out scenarios: {below_start} of {len(runs)}. "
-            f"Training throughput: {throughput(runs)}.", ""]
+            f"Training throughput: {throughput(runs)}.", "", flatness_line(runs), ""]
 
 
 def sweep_lines(record: dict) -> list:
@@ -497,6 +515,8 @@ def scheduler_lines(record: dict, args) -> list:
         untuned = np.full(len(mine), seed_costs([record["scheduler_untuned"]["rows"]])[0])
         lines.append(f"| {algo} | {iqm_ci(policy)} | {verdict_cell(policy, untuned)} | "
                      f"{verdict_cell(policy, constant)} | {throughput(mine)} |")
+    for algo in sorted({r["algo"] for r in runs}):
+        lines += ["", f"{algo.upper()}: " + flatness_line([r for r in runs if r["algo"] == algo])]
     return lines + [""]
 
 

@@ -65,7 +65,7 @@ def _rows(cost, n=4):
 def synthetic_record(rl_study, policy_cost: float) -> dict:
     """A finished study's record with made-up costs: the constant 0.95, lookup 0.93, oracle 0.9."""
     args = vars(rl_study.parse_args(["--seeds", "5", "--algos", "ppo", "--sigmas", "0.1,0.3"]))
-    curve = [{"timesteps": step, "val_cost": 0.95 if step == 0 else policy_cost} for step in (0, 512, 1024)]
+    curve = [{"timesteps": step, "val_cost": 0.95 if step == 0 else policy_cost} for step in (0, 512, 1024, 1536)]
 
     def summary(best):
         return {"timesteps": 1024, "train_wall_s": 100.0, "learning_curve": curve, "best_selection_cost": best,
@@ -97,6 +97,7 @@ def test_the_report_answers_each_baseline_from_the_paired_ci(rl_study, tmp_path,
     worse_seeds = 5 if policy_cost > 0.95 else 0
     assert f"Seeds that end worse than their start on the held-out scenarios: {worse_seeds} of 5" in text
     assert "| ppo (amortized) | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
+    assert "over the second half J moves by" in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
 
@@ -129,3 +130,12 @@ def test_the_mix_draws_one_clearance_for_every_joint_of_the_held_out_range(rl_st
 def test_selection_and_scored_draws_never_meet(rl_study):
     args = rl_study.parse_args([])
     assert args.eval_draws <= rl_study.SELECTION_FIRST_DRAW
+
+
+def test_the_flatness_line_tells_a_falling_curve_from_a_flat_one(rl_study):
+    def runs(slope):
+        return [{"summary": {"learning_curve": [{"timesteps": t, "val_cost": 1.0 + slope * t / 1000 + 0.001 * seed}
+                                                for t in range(0, 4096 + 1, 512)]}} for seed in range(5)]
+
+    assert "still falling" in rl_study.flatness_line(runs(-0.01))
+    assert "flat within the noise" in rl_study.flatness_line(runs(0.0))

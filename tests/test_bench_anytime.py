@@ -87,3 +87,14 @@ def test_the_paper_afsa_runs_at_its_own_budgets_in_the_paper_plan():
     cells = [c for c in runner.plan_cells(plan, seeds=[0]) if c.tuner == "afsa"]
     assert [c.budget for c in cells] == list(plan.tuner_budgets["afsa"])
     assert min(plan.tuner_budgets["afsa"]) >= plans.min_budget("afsa", 3)
+
+
+def test_the_last_row_of_an_anytime_run_costs_what_a_run_of_its_own_would():
+    anytime = runner.Cell("toy", "tuner", "random", "toy", 3, 40, reported_budgets=(10, 20, 40),
+                          checkpoints=(10, 20, 40))
+    rows = runner.run_cell_rows(anytime, runner.provenance())
+    last = rows[-1]
+    assert last["error"] is None and len({tuple(r["best_gains"]) for r in rows}) > 1  # several points validated
+    assert last["validation_evaluations"] == last["val_n_draws"]  # its own incumbent only
+    assert last["run_cpu_s"] >= last["cpu_s"] > 0 and last["run_wall_s"] >= last["wall_s"] > 0
+    assert all("run_cpu_s" not in row for row in rows[:-1])

@@ -264,3 +264,25 @@ def test_report_cli_names_a_missing_best_known_folder(tmp_path, capsys):
     (tmp_path / RUNS_FILE).write_text(json.dumps(untuned()) + "\n")
     assert main(["report", str(tmp_path), "--best-known", str(tmp_path / "nowhere")]) == 2
     assert "--best-known" in capsys.readouterr().err
+
+
+def test_the_report_counts_integrator_failures_and_names_their_rows():
+    from fj_gym.bench.report import integrator_line
+
+    rows = [{"tuner": "cmaes", "budget": 50, "seed": s, "val_n_draws": 128, "val_integrator_failures": n}
+            for s, n in enumerate((0, 2, 0))]
+    line = integrator_line(rows)
+    assert line.startswith("**Integrator failures**: 2 of 384 held-out draws in 3 rows")
+    assert "cmaes / budget 50 / seed 1" in line and "seed 0" not in line
+    assert integrator_line([{"tuner": "x", "budget": 1, "seed": 0}]) is None  # older rows: not claimed
+
+
+def test_a_draws_integrator_failure_is_counted_from_its_reason():
+    from fj_gym.sim.closed_loop import DIVERGENCE_CAUSES, INTEGRATOR_FAILURE
+    from fj_gym.tuning.problem import average_infos
+
+    episodes = [{"diverged": True, "diverged_reason": f"diverged at t = 3.200 s ({DIVERGENCE_CAUSES[INTEGRATOR_FAILURE]})"},
+                {"diverged": True, "diverged_reason": "diverged at t = 1.000 s (barrier breach)"},
+                {"diverged": False, "diverged_reason": ""}]
+    info = average_infos(episodes, np.array([3.0, 3.5, 0.9]))
+    assert info["integrator_failures"] == 1 and info["diverged_fraction"] == pytest.approx(2 / 3)

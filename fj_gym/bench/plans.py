@@ -146,10 +146,13 @@ def listed_budgets(plan: "Plan", tuner: str, scenario: str, budgets=None) -> lis
 
 
 #: wall of one charged evaluation of an env scenario (8 training episodes) and of one held-out draw,
-#: in one of two bench workers on this 2-core machine [s]: medians of evaluate_wall_s / evaluations
-#: and validate_wall_s / validation_evaluations over the rows of results/bench/quick
-EVALUATION_WALL_S = 2.24
-VALIDATION_DRAW_WALL_S = 0.31
+#: in one of two bench workers on this 2-core machine [s]: the CPU seconds of the 1,000-evaluation
+#: rows of results/bench/best-known (cmaes 2.52 and ngopt 2.41 per evaluation, 0.44 and 0.48 per
+#: draw: evaluate_wall_s and validate_wall_s scaled by the row's cpu_s / wall_s; a worker runs on
+#: one thread, so on an otherwise idle machine its wall is its CPU). The quick plan's rows give
+#: 2.24 and 0.31 (32 draws a point there, where the long plans validate 128).
+EVALUATION_WALL_S = 2.45
+VALIDATION_DRAW_WALL_S = 0.46
 #: held-out draws of an env scenario when a plan does not say (fj_gym.task.scenario_sets)
 DEFAULT_VALIDATION_SIZE = 128
 
@@ -392,7 +395,9 @@ def skipped_tuners() -> dict:
 def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     """Wall time of ``plan`` from `EVALUATION_WALL_S` and `VALIDATION_DRAW_WALL_S` [s]; None for the
     analytic toy scenarios. Counts every checkpoint as validated (an unchanged incumbent is validated
-    once, so this is an upper bound) and every registered tuner when the plan names none."""
+    once, so this is an upper bound on that part), one more point per run of a tuner that reports
+    points beside its incumbent (`reports_points`), and every registered tuner when the plan names
+    none. Not counted: a tuner's own arithmetic between evaluations (BO's model fits)."""
     if any(scenario.startswith("toy") for scenario in plan.scenarios):
         return None
     draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
@@ -401,9 +406,21 @@ def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     for scenario in plan.scenarios:
         for tuner in plan.tuner_names():
             for run in tuner_runs(listed_budgets(plan, tuner, scenario), tuner, scenario_dim(scenario)):
-                total += len(plan.seeds) * (EVALUATION_WALL_S * run.budget + point_s * len(run.checkpoints))
+                points = len(run.checkpoints) + reports_points(tuner)
+                total += len(plan.seeds) * (EVALUATION_WALL_S * run.budget + point_s * points)
         total += len(plan.references) * point_s
     return total / workers
+
+
+def reports_points(tuner: str) -> bool:
+    """Whether ``tuner`` reports points beside its incumbent (`AskTellTuner.reported_points`), each
+    validated with it."""
+    from optimizers.interfaces import AskTellTuner
+    from optimizers.registry import _TUNERS
+
+    factory = _TUNERS.get(tuner)
+    own = getattr(factory, "reported_points", AskTellTuner.reported_points)
+    return isinstance(factory, type) and own is not AskTellTuner.reported_points
 
 
 def checkpoints(budget: int) -> list:

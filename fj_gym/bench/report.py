@@ -175,6 +175,20 @@ def single_draw_line(groups) -> str:
             f"the seed-to-seed IQR of its tuner and budget (leave-one-draw-out): {listed}{more}.")
 
 
+def integrator_line(rows) -> str | None:
+    """How many held-out draws of the rows ended as integrator failures (numerical, not the
+    controller's); None when no row records it (rows older than the count)."""
+    counted = [r for r in rows if r.get("val_integrator_failures") is not None]
+    if not counted:
+        return None
+    failures = sum(int(r["val_integrator_failures"]) for r in counted)
+    draws = sum(int(r.get("val_n_draws") or 0) for r in counted)
+    flagged = [f"{r['tuner']} / budget {r['budget']} / seed {r['seed']}" for r in counted if r["val_integrator_failures"]]
+    tail = f": {'; '.join(flagged[:12])}{'; ...' if len(flagged) > 12 else ''}" if flagged else ""
+    return (f"**Integrator failures**: {failures} of {draws} held-out draws in {len(counted)} rows ended as an "
+            f"integrator failure{tail}.")
+
+
 # ------------------------------------------------------------------- tables
 def _write_csv(path: Path, summaries) -> None:
     names = [f.name for f in fields(stats.TunerSummary) if f.name not in PER_JOINT_FIELDS]
@@ -284,7 +298,8 @@ def markdown(summaries, rows, directory=None, comparisons=(), known=None) -> str
     report_command = f"fj-bench report {folder}" + "".join(f" --best-known {source}" for source in sources)
     runs = (recorded_commands(directory) if directory is not None else []) or [
         f"fj-bench run {' / '.join(plans)} --out {folder}"]
-    lines += ["", single_draw_line(groups), "",
+    integrator = integrator_line(rows)
+    lines += ["", single_draw_line(groups), *(["", integrator] if integrator else []), "",
               "Rebuilt by " + " then ".join(f"`{command}`" for command in runs) + " (which resume the rows already in "
               f"runs.jsonl) or, from the rows alone, `{report_command}`.", "",
               f"{sum(r.get('kind') == 'tuner' for r in rows)} tuner runs, {len(rows)} rows in runs.jsonl; "

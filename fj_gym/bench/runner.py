@@ -38,6 +38,9 @@ from .storage import RunStore, cell_key, read_runs
 
 #: how long a Dask scheduler address has to answer [s]
 DASK_CONNECT_TIMEOUT_S = 3
+#: times a run starts a fresh process pool for the cells a dead worker took down with it: one worker
+#: that dies (killed, out of memory) breaks the whole pool, and every cell queued in it is lost
+POOL_RESTARTS = 2
 #: how often a pool worker checks that the process that started it is still its parent [s]
 PARENT_POLL_S = 1.0
 #: Linux prctl option: the signal a process gets when the thread that started it dies
@@ -168,9 +171,11 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
     becomes the ``error`` of every one of them.
 
     ``cpu_s`` is measured here, in the process that runs the cell (a pool or Dask worker):
-    see `cpu_seconds` for what it counts. A row at a budget below the run's own (``anytime_run``
-    names the run's budget) counts the run's seconds until that budget's evaluations were spent,
-    and its own point's share of the validation.
+    see `cpu_seconds` for what it counts. Each row of an anytime run (``anytime_run`` names the
+    run's budget) costs what a run of its own would: the run's seconds until that budget's
+    evaluations were spent, and its own points' share of the validation (the incumbents of the
+    other reported budgets are not its work); the last row keeps the whole cell's in ``run_cpu_s``,
+    ``run_wall_s`` and ``run_episodes``.
     """
     started = time.perf_counter()
     cpu_started = cpu_seconds()
@@ -178,7 +183,7 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
            "seed": cell.seed, "budget": cell.budget, "error": None,
            "anytime_run": cell.budget if len(cell.reports) > 1 else None}
     problem = None
-    earlier = []
+    earlier, own_cost = [], None
     try:
         plans.load_plugins(cell.plugins)
         sizes = {} if cell.validation_size is None else {"validation_size": cell.validation_size}
@@ -188,7 +193,7 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
         if cell.kind == "reference":
             _score_reference(cell, problem, row)
         else:
-            earlier = _run_tuner(cell, problem, row, started, cpu_started)
+            earlier, own_cost = _run_tuner(cell, problem, row, started, cpu_started)
     except Exception as exc:  # noqa: BLE001 - a failing cell is a row, the plan goes on
         row["error"] = f"{type(exc).__name__}: {exc}"
         row["traceback_tail"] = traceback.format_exc(limit=-3)[-2000:]
@@ -206,11 +211,25 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
     if row["error"] is not None:  # every reported budget gets the error row: none is lost
         return [{**row, "budget": budget} for budget in cell.reports]
     per_evaluation = getattr(problem, "train_size", None)
+    if earlier and own_cost is not None:
+        _charge_own_share(row, own_cost, per_evaluation)
     for early in earlier:
         early["episodes"] = (None if per_evaluation is None
                              else early["evaluations"] * int(per_evaluation) + early["validation_evaluations"])
         early.update({key: row[key] for key in row if key.startswith("version_") or key.startswith("git_")})
     return earlier + [row]
+
+
+def _charge_own_share(row: dict, own_cost: dict, per_evaluation) -> None:
+    """The last row of an anytime run: the cell's totals kept as run_*, its own costs as a run of its own's."""
+    row.update(run_cpu_s=row["cpu_s"], run_wall_s=row["wall_s"], run_episodes=row.get("episodes"))
+    share = own_cost["share"]
+    row["cpu_s"] = own_cost["search_cpu_s"] + own_cost["validate_cpu_s"] * share
+    row["wall_s"] = own_cost["search_wall_s"] + row["validate_wall_s"] * share
+    row["validate_wall_s"] *= share
+    row["validation_evaluations"] = own_cost["points"] * row["val_n_draws"]
+    row["episodes"] = (None if per_evaluation is None
+                       else row["evaluations"] * int(per_evaluation) + row["validation_evaluations"])
 
 
 def cpu_seconds() -> float:
@@ -255,6 +274,7 @@ def _validated_fields(validation, index: int) -> dict:
         "settling_s": np.asarray(info.get("settling_s")).tolist(),
         "tracking_rms_rad": np.asarray(info.get("tracking_rms_rad")).tolist(),
         "diverged_fraction": info.get("diverged_fraction"),
+        "val_integrator_failures": info.get("integrator_failures"),
     }
 
 
@@ -276,8 +296,9 @@ def _score_reference(cell: Cell, problem, row: dict) -> None:
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
 
 
-def _run_tuner(cell: Cell, problem, row: dict, started: float, cpu_started: float) -> list[dict]:
-    """Run the tuner and fill ``row`` (its budget); return the rows of the smaller reported budgets."""
+def _run_tuner(cell: Cell, problem, row: dict, started: float, cpu_started: float) -> tuple[list[dict], dict]:
+    """Run the tuner and fill ``row`` (its budget); return the rows of the smaller reported budgets, and
+    what ``row``'s own work cost (its points, their share of the validation, the search's seconds)."""
     import optimizers
 
     native = cell.tuner in plans.NATIVE_COORDINATE_TUNERS
@@ -332,10 +353,14 @@ def _run_tuner(cell: Cell, problem, row: dict, started: float, cpu_started: floa
         row.update(fields)
     row["overfit_gap"] = row["val_cost"] - row["train_best_cost"]
     share = len(points)
-    return [_earlier_row(row, budget, unit_problem, validation, distinct, marks, problem,
-                         wall_s=unit_problem.wall_after(budget) - started + row["validate_wall_s"] / share,
-                         cpu_s=unit_problem.cpu_after(budget) - cpu_started + validate_cpu_s / share)
-            for budget in cell.reports[:-1]]
+    own_points = {final} | {distinct[point_key(gains)] for gains in reported.values()}
+    own_cost = {"points": len(own_points), "share": len(own_points) / share, "validate_cpu_s": validate_cpu_s,
+                "search_cpu_s": validate_cpu_started - cpu_started, "search_wall_s": validate_started - started}
+    earlier = [_earlier_row(row, budget, unit_problem, validation, distinct, marks, problem,
+                            wall_s=unit_problem.wall_after(budget) - started + row["validate_wall_s"] / share,
+                            cpu_s=unit_problem.cpu_after(budget) - cpu_started + validate_cpu_s / share)
+               for budget in cell.reports[:-1]]
+    return earlier, own_cost
 
 
 def _earlier_row(row: dict, budget: int, unit_problem, validation, distinct, marks, problem, *, wall_s, cpu_s) -> dict:
@@ -483,8 +508,10 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
              progress: bool = True) -> RunSummary:
     """Run the unfinished ``cells``, appending each finished row to ``out_dir/runs.jsonl``.
 
-    Cells whose key is already in the file are skipped (resume). A worker that
-    dies loses only its own cell's row (listed in ``lost``).
+    Cells whose key is already in the file are skipped (resume). A process worker that dies
+    breaks its pool, and the cells that were running or queued in it are run again in a fresh
+    pool (at most POOL_RESTARTS times); what is still lost then is listed in ``lost`` (a rerun
+    redoes it).
     """
     from tqdm import tqdm
 
@@ -508,35 +535,53 @@ def run_plan(cells: list[Cell], out_dir, *, workers: int = 1, executor: str = "p
         if any(plans.simulates(cell.scenario) for cell in todo):
             # Compile once here, not once per worker at the same time (workers load numba's cache).
             warm_up(announce=(lambda line: tqdm.write(line, file=sys.stderr)) if progress else None)
+        client = None
         if executor == "dask":
             client = dask_client if dask_client is not None else connect_dask(None, workers)
-            results = _dask_results(todo, source, client)
-        else:
-            results = _process_results(todo, source, workers)
         try:
-            for cell, future in results:
-                try:
-                    rows = future.result()
-                except Exception as exc:  # noqa: BLE001 - the worker, not the cell, failed
-                    summary.lost.append((cell.key, f"{type(exc).__name__}: {exc}"))
-                    bar.update(1)
-                    continue
-                for row in rows:
-                    if cell_key(row) not in done:
-                        store.append(row)
-                    if row["kind"] == "tuner" and row.get("val_cost") is not None:
-                        best = row["val_cost"] if best is None else min(best, row["val_cost"])
-                summary.finished += 1
-                summary.errors += rows[-1]["error"] is not None
-                bar.update(1)
-                _show_best(bar, best)
+            pending, lost = todo, []
+            for restart in range(1 + (POOL_RESTARTS if executor == "process" else 0)):
+                results = (_dask_results(pending, source, client) if executor == "dask"
+                           else _process_results(pending, source, workers))
+                lost, best = _collect(results, store, done, summary, bar, best)
+                pending = [cell for cell, reason in lost if reason.startswith("BrokenProcessPool")]
+                if not pending or restart == POOL_RESTARTS:
+                    break
+                tqdm.write(f"fj-bench: a worker died; running its {len(pending)} unfinished cells in a new pool",
+                           file=sys.stderr)
+            summary.lost = [(cell.key, reason) for cell, reason in lost]
+            bar.update(len(lost))
         finally:
-            results.close()
-            if executor == "dask" and dask_client is None:
+            if client is not None and dask_client is None:
                 _close_dask(client)
     bar.close()
     summary.wall_s = time.perf_counter() - started
     return summary
+
+
+def _collect(results, store: RunStore, done: set, summary: RunSummary, bar, best):
+    """Append the rows of each finished cell of ``results`` to ``store``; return the (cell, reason)
+    of the cells whose worker failed, and the best validated J so far."""
+    lost = []
+    try:
+        for cell, future in results:
+            try:
+                rows = future.result()
+            except Exception as exc:  # noqa: BLE001 - the worker, not the cell, failed
+                lost.append((cell, f"{type(exc).__name__}: {exc}"))
+                continue
+            for row in rows:
+                if cell_key(row) not in done:
+                    store.append(row)
+                if row["kind"] == "tuner" and row.get("val_cost") is not None:
+                    best = row["val_cost"] if best is None else min(best, row["val_cost"])
+            summary.finished += 1
+            summary.errors += rows[-1]["error"] is not None
+            bar.update(1)
+            _show_best(bar, best)
+    finally:
+        results.close()
+    return lost, best
 
 
 def _close_dask(client) -> None:

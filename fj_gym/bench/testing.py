@@ -28,3 +28,26 @@ class RaisingTuner(AskTellTuner):
 
     def _tell(self, X, costs) -> None:
         pass
+
+
+#: environment variable: a file path; the `dying-once` tuner kills its process if the file is not
+#: there yet (and creates it first), so exactly one worker dies in a run
+DIE_ONCE_ENV = "FJ_BENCH_DIE_ONCE"
+
+
+@register("dying-once")
+class DyingOnceTuner(AskTellTuner):
+    """Random search whose first ask ends its process (``os._exit``) once per DIE_ONCE_ENV marker:
+    a pool worker that dies mid-plan (killed, out of memory), for the pool-restart test."""
+
+    def _ask(self) -> np.ndarray:
+        import os
+
+        marker = os.environ.get(DIE_ONCE_ENV)
+        if marker and not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(1)
+        return self.lower + self.rng.random((1, self.dim)) * self.width
+
+    def _tell(self, X, costs) -> None:
+        pass

@@ -78,6 +78,13 @@ DIVERGENCE_CAUSES = ("", "non-finite state or command", "tracking error beyond t
                      "barrier breach", "exploding RBF weights",
                      "integrator failure: Newton did not converge at the finest step, or the state became "
                      "non-finite")
+
+
+def is_integrator_failure(reason: str) -> bool:
+    """Whether a run's diverged reason (an episode's ``diverged_reason``) names an integrator failure."""
+    return DIVERGENCE_CAUSES[INTEGRATOR_FAILURE] in reason
+
+
 # Float settings of a LoopState: control period [s], finest step [s], Newton tolerance, divergence limit [rad],
 # diverged-at time [s] (−1 while not diverged).
 DT, UNIT, NEWTON_TOL, DIVERGENCE, DIVERGED_AT = 0, 1, 2, 3, 4

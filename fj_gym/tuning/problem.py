@@ -34,6 +34,7 @@ from optimizers.problem import FunctionProblem
 from optimizers.checks import as_batch, as_points_in_box
 
 from ..envs import ENV_ID
+from ..sim.closed_loop import is_integrator_failure
 from ..task.scenario_sets import set_size
 from ..task.task_file import load_task
 
@@ -232,7 +233,8 @@ def _task_sizes(task_file, train_size, validation_size) -> tuple:
 def average_infos(episodes: list, draw_costs: np.ndarray) -> dict:
     """One candidate's info from its per-draw episode infos: AVERAGED_METRICS averaged over the draws
     (+inf where a draw diverged), draw_costs, cost (their mean), diverged (any), diverged_fraction,
-    never_settled_fraction (6,), and the (shared) applied gains."""
+    integrator_failures (the draws whose run ended as one: a numerical failure, not the
+    controller's), never_settled_fraction (6,), and the (shared) applied gains."""
     out = {}
     for name in AVERAGED_METRICS:
         values = [np.asarray(info[name], dtype=float) for info in episodes if name in info]
@@ -243,6 +245,7 @@ def average_infos(episodes: list, draw_costs: np.ndarray) -> dict:
     out["cost"] = float(np.mean(out["draw_costs"]))
     out["diverged"] = bool(diverged.any())
     out["diverged_fraction"] = float(diverged.mean())
+    out["integrator_failures"] = sum(is_integrator_failure(str(info.get("diverged_reason", ""))) for info in episodes)
     if all("never_settled" in info for info in episodes):
         out["never_settled_fraction"] = np.mean([np.asarray(info["never_settled"], dtype=float)
                                                  for info in episodes], axis=0)

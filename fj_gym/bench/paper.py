@@ -180,7 +180,10 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
     from ..constants import DEMO_POSE
     from ..task.scenario import make_scenario, sweep_scenario_name
 
+    from .runner import provenance
+
     started = time.perf_counter()
+    source = provenance()  # before this run writes its files, which may be tracked ones
     controller = controller_form(pid_form, pid_reference)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -326,7 +329,8 @@ def build_paper_report(out: Path, gains=None, gains_source: str | None = None, q
         command=command, base_name=base_name, gains=gains, gains_source=gains_source, quick=quick, runs=runs,
         controller=controller,
         untuned=untuned, before=window_peaks, ripple=(ripple0, ripple1), vibration=(vib0, vib1, pre0, pre1), modes=(modes_task, modes_demo),
-        deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall)
+        deformation=deformation, arm=arm, afsa=afsa, sim_wall=sim_wall, total_wall=total_wall,
+        commit=f"Commit {source.git_commit} (dirty tree: {source.git_dirty}).")
     # the tables are generated from the results file as written, not from the runs in memory
     path.write_text(with_paper_results(text, json.loads((out / RESULTS_FILE).read_text())))
     files.append(path)
@@ -488,7 +492,7 @@ def form_text(controller) -> str:
 
 
 def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned, before, ripple, vibration, modes,
-                deformation, arm, afsa, sim_wall, total_wall, controller=None) -> str:
+                deformation, arm, afsa, sim_wall, total_wall, controller=None, commit: str = "") -> str:
     """README.md of the folder: each paper figure/table beside what this model gives, from the numbers above.
 
     Long: it is the page's text, one block per paper item in the page's order."""
@@ -501,7 +505,7 @@ def readme_text(*, command, base_name, gains, gains_source, quick, runs, untuned
         "# The paper's figures and tables beside this model",
         "",
         f"Rebuild every file here with `{command}` ({total_wall:.0f} s on the machine that wrote it; "
-        f"{sim_wall:.0f} s of it the eight closed-loop runs).",
+        f"{sim_wall:.0f} s of it the eight closed-loop runs). {commit}".rstrip(),
         "",
         "This model is **not tuned to reproduce the paper**: the arm is the paper's Table 1 data with its "
         "repairs (docs/model.md), the joint springs, motors and contact law are documented assumptions, and the "

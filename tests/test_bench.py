@@ -295,3 +295,12 @@ def test_a_run_folder_names_the_commands_that_wrote_it(tmp_path):
     command = f"fj-bench run toy --tuners cmaes --seeds 1 --budget 12 --out {out.as_posix()}"
     assert recorded_commands(out) == [command]
     assert f"Rebuilt by `{command}`" in (out / "summary.md").read_text()
+
+
+def test_the_recorded_command_lines_name_every_option_given():
+    from fj_gym.bench.cli import command_line
+
+    assert command_line(["fj-bench paper"], [("--out", None), ("--afsa-budget", 5000), ("--quick", False)]) == \
+        "fj-bench paper --afsa-budget 5000"
+    assert command_line(["fj-bench run", "paper"], [("--seeds", 3), ("--quick", True), ("--out", "r/p")]) == \
+        "fj-bench run paper --seeds 3 --quick --out r/p"

@@ -158,12 +158,22 @@ def command_list() -> int:
     return 0
 
 
+def command_line(words, options) -> str:
+    """``words``, then "FLAG VALUE" for each (flag, value) pair that has a value (True: the flag alone)."""
+    parts = list(words)
+    for flag, value in options:
+        if value is True:
+            parts.append(flag)
+        elif value:
+            parts.append(f"{flag} {value}")
+    return " ".join(parts)
+
+
 def run_command(plan_name: str, args, out: Path) -> str:
     """The `fj-bench run` line that gives these rows: the plan and every option that changes the cells."""
-    options = [("--tuners", args.tuners), ("--scenarios", args.scenarios), ("--task-file", args.task_file),
-               ("--seeds", args.seeds), ("--budget", args.budget)]
-    return " ".join(["fj-bench run", plan_name] + [f"{flag} {value}" for flag, value in options if value]
-                    + ["--out", out.as_posix()])
+    return command_line(["fj-bench run", plan_name], [
+        ("--tuners", args.tuners), ("--scenarios", args.scenarios), ("--task-file", args.task_file),
+        ("--seeds", args.seeds), ("--budget", args.budget), ("--out", out.as_posix())])
 
 
 def command_run(args) -> int:
@@ -283,14 +293,11 @@ def command_paper(args) -> int:
     else:
         gains, source = paper.default_gains(controller=controller)
     out = _writable_folder(Path(args.out))
-    command = "fj-bench paper" + (f" --out {args.out}" if args.out != str(Path("results") / "paper") else "") \
-        + (f" --gains {args.gains}" if args.gains else "") \
-        + (f" --afsa-budget {args.afsa_budget}" if args.afsa_budget else "") \
-        + (f" --afsa-tries {args.afsa_tries}" if args.afsa_tries else "") + (" --quick" if args.quick else "") \
-        + (f" --pid-form {args.pid_form}" if args.pid_form else "") \
-        + (f" --pid-reference {args.pid_reference}" if args.pid_reference else "") \
-        + (f" --afsa-objective {args.afsa_objective}" if args.afsa_objective else "") \
-        + (f" --heldout-draws {args.heldout_draws}" if args.heldout_draws else "")
+    command = command_line(["fj-bench paper"], [
+        ("--out", args.out if args.out != str(Path("results") / "paper") else None), ("--gains", args.gains),
+        ("--afsa-budget", args.afsa_budget), ("--afsa-tries", args.afsa_tries), ("--quick", args.quick),
+        ("--pid-form", args.pid_form), ("--pid-reference", args.pid_reference),
+        ("--afsa-objective", args.afsa_objective), ("--heldout-draws", args.heldout_draws)])
     log = lambda text: print(text, file=sys.stderr)  # noqa: E731 - progress on stderr, the file list on stdout
     log(f"fj-bench paper: tuned gains {gains} from {source}; PID form {controller.pid_form!r}, "
         f"reference {controller.pid_reference!r}")

@@ -192,8 +192,8 @@ def test_a_set_with_ranges_is_a_fixed_sample_of_them():
 
 
 
-def test_the_env_keeps_a_bounded_number_of_sets_and_rebuilds_the_same_draws():
-    from fj_gym.envs.flex_joint_clearance import SET_DRAWS_CACHE_SIZE
+def test_the_envs_keep_a_bounded_number_of_sets_and_rebuild_the_same_draws():
+    from fj_gym.envs.flex_joint_clearance import _SET_DRAWS, SET_DRAWS_CACHE_SIZE
 
     env = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=2)
     clearances = np.linspace(0.1, 0.4, SET_DRAWS_CACHE_SIZE + 4)
@@ -201,9 +201,30 @@ def test_the_env_keeps_a_bounded_number_of_sets_and_rebuilds_the_same_draws():
     first = env.unwrapped.scenario
     for clearance in clearances[1:]:  # every reset option makes its own set
         env.reset(seed=0, options={"draw": 1, "clearance_mm": clearance})
-    assert len(env.unwrapped._set_draws) == SET_DRAWS_CACHE_SIZE
+    assert len(_SET_DRAWS) == SET_DRAWS_CACHE_SIZE
     env.reset(seed=0, options={"draw": 1, "clearance_mm": clearances[0]})  # forgotten, built again
     assert env.unwrapped.scenario == first
+
+
+def test_envs_share_built_sets_but_not_across_set_name_or_size(monkeypatch):
+    import fj_gym.envs.flex_joint_clearance as module
+
+    built = []
+    real = module.scenario_set
+    monkeypatch.setattr(module, "scenario_set", lambda *args, **kwargs: built.append(args[1:3]) or real(*args, **kwargs))
+    module._SET_DRAWS.clear()
+    envs = [gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=3) for _ in range(3)]
+    for env in envs:
+        env.unwrapped.begin_reset(0, {"draw": 2})
+    assert built == [("train", 3)]  # three envs, one build
+    assert envs[1].unwrapped.scenario is envs[0].unwrapped.scenario
+    other_size = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=4)
+    other_set = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="validation", set_size=3)
+    for env in (other_size, other_set):
+        env.unwrapped.begin_reset(0, {"draw": 2})
+    assert built == [("train", 3), ("train", 4), ("validation", 3)]
+    assert other_size.unwrapped.scenario == scenario_set(make_scenario("short"), "train", 4)[2]
+    assert other_set.unwrapped.scenario == scenario_set(make_scenario("short"), "validation", 3)[2]
 
 # ------------------------------------------------------------------ TuningProblem
 GAINS = np.array([[0.0, 0.0, 15.0], [2.0, 3.0, 10.0], [-1.0, 0.5, 5.0]])

@@ -19,9 +19,14 @@ from .render import draw, to_rgb
 
 MODES = ("tuning", "scheduling")
 DEFAULT_SEGMENT_S = 0.05
-#: Scenario sets an env keeps built, one per (reset options, randomize ranges): the options of a
-#: reset may vary without end, and a set of 256 randomized draws takes ~0.2 s to build.
-SET_DRAWS_CACHE_SIZE = 16
+#: Scenario sets kept built, one per (base scenario after the reset's options, set, size, jitter,
+#: randomize ranges). One cache serves every env of the process, because a vector env's sub-envs
+#: reset on the same sets: each building its own copy cost a 128-sub-env validation batch 128 builds
+#: of the 128-draw set (0.3 ms of CPU a draw, 4.9 s in all) where one does. Bounded, since the
+#: options of a reset may vary without end; the draws depend on the key alone, so sharing them
+#: changes no bit.
+SET_DRAWS_CACHE_SIZE = 64
+_SET_DRAWS = LRUCache(SET_DRAWS_CACHE_SIZE)
 
 
 class FlexJointClearanceEnv(gym.Env):
@@ -216,7 +221,6 @@ class FlexJointClearanceEnv(gym.Env):
         #: the set's jitter around the base and its default randomize ranges (the task file's, if any)
         self._set_distribution = DEFAULT_DISTRIBUTION if task_set is None else task_set.distribution
         self._set_ranges = None if task_set is None else task_set.ranges
-        self._set_draws = LRUCache(SET_DRAWS_CACHE_SIZE)
         if mode not in MODES:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         for name, flag in (("per_joint", per_joint), ("normalize_actions", normalize_actions)):
@@ -357,11 +361,11 @@ class FlexJointClearanceEnv(gym.Env):
             return self.scenario
         ranges = merged.pop("randomize", None) or self._set_ranges
         base = apply_options(self._base, merged, None)
-        key = (base, _ranges_key(ranges))
-        draws = self._set_draws.get(key)
+        key = (base, self.scenario_set, self.set_size, self._set_distribution, _ranges_key(ranges))
+        draws = _SET_DRAWS.get(key)
         if draws is None:
             draws = scenario_set(base, self.scenario_set, self.set_size, self._set_distribution, ranges)
-            self._set_draws.put(key, draws)
+            _SET_DRAWS.put(key, draws)
         if draw is None:
             draw = int(self.np_random.integers(len(draws)))
         elif isinstance(draw, bool) or not isinstance(draw, (int, np.integer)) or not 0 <= draw < len(draws):

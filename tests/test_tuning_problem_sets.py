@@ -193,26 +193,32 @@ def test_a_set_with_ranges_is_a_fixed_sample_of_them():
 
 
 def test_the_envs_keep_a_bounded_number_of_sets_and_rebuild_the_same_draws():
-    from fj_gym.envs.flex_joint_clearance import _SET_DRAWS, SET_DRAWS_CACHE_SIZE
+    from fj_gym.task.scenario_sets import _SETS, SET_CACHE_SIZE
 
     env = gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=2)
-    clearances = np.linspace(0.1, 0.4, SET_DRAWS_CACHE_SIZE + 4)
+    clearances = np.linspace(0.1, 0.4, SET_CACHE_SIZE + 4)
     env.reset(seed=0, options={"draw": 1, "clearance_mm": clearances[0]})
     first = env.unwrapped.scenario
     for clearance in clearances[1:]:  # every reset option makes its own set
         env.reset(seed=0, options={"draw": 1, "clearance_mm": clearance})
-    assert len(_SET_DRAWS) == SET_DRAWS_CACHE_SIZE
+    assert len(_SETS) == SET_CACHE_SIZE
     env.reset(seed=0, options={"draw": 1, "clearance_mm": clearances[0]})  # forgotten, built again
     assert env.unwrapped.scenario == first
 
 
-def test_envs_share_built_sets_but_not_across_set_name_or_size(monkeypatch):
-    import fj_gym.envs.flex_joint_clearance as module
+def _count_builds(monkeypatch):
+    """Clear the set cache and record (set, size) of every set built from now on."""
+    import fj_gym.task.scenario_sets as module
 
     built = []
-    real = module.scenario_set
-    monkeypatch.setattr(module, "scenario_set", lambda *args, **kwargs: built.append(args[1:3]) or real(*args, **kwargs))
-    module._SET_DRAWS.clear()
+    real = module._build_set
+    monkeypatch.setattr(module, "_build_set", lambda *args: built.append(args[1:3]) or real(*args))
+    module._SETS.clear()
+    return built
+
+
+def test_envs_share_built_sets_but_not_across_set_name_or_size(monkeypatch):
+    built = _count_builds(monkeypatch)
     envs = [gym.make(fj_gym.ENV_ID, scenario="short", scenario_set="train", set_size=3) for _ in range(3)]
     for env in envs:
         env.unwrapped.begin_reset(0, {"draw": 2})
@@ -225,6 +231,23 @@ def test_envs_share_built_sets_but_not_across_set_name_or_size(monkeypatch):
     assert built == [("train", 3), ("train", 4), ("validation", 3)]
     assert other_size.unwrapped.scenario == scenario_set(make_scenario("short"), "train", 4)[2]
     assert other_set.unwrapped.scenario == scenario_set(make_scenario("short"), "validation", 3)[2]
+
+
+def test_a_cached_set_is_keyed_by_its_ranges_and_malformed_ranges_still_name_the_field(monkeypatch):
+    built = _count_builds(monkeypatch)
+    base = make_scenario("short")
+    narrow = scenario_set(base, "train", 4, ranges={"payload_kg": (1.0, 2.0)})
+    assert scenario_set(base, "train", 4, ranges={"payload_kg": [1.0, 2.0]}) is narrow  # same bounds, one build
+    wide = scenario_set(base, "train", 4, ranges={"payload_kg": (1.0, 3.0)})
+    assert len(built) == 2 and wide != narrow
+    # a scalar bound and a 6-vector of it draw alike but are kept apart, so no shape is mistaken for another
+    scalar = scenario_set(base, "train", 2, ranges={"clearance_mm": (0.1, 0.2)})
+    vector = scenario_set(base, "train", 2, ranges={"clearance_mm": ([0.1] * 6, [0.2] * 6)})
+    assert len(built) == 4 and scalar == vector
+    for bad in ({"payload_kg": 3.0}, {"payload_kg": ("a", 2.0)}, {"payload_kg": (2.0, 1.0)}):
+        with pytest.raises(ValueError, match="payload_kg"):
+            scenario_set(base, "train", 2, ranges=bad)
+    assert len(built) == 7  # each malformed set is built (and refused), never served from the cache
 
 # ------------------------------------------------------------------ TuningProblem
 GAINS = np.array([[0.0, 0.0, 15.0], [2.0, 3.0, 10.0], [-1.0, 0.5, 5.0]])

@@ -7,7 +7,6 @@ from gymnasium import spaces
 
 from ..constants import N_JOINTS, PID_HIGH, PID_LOW
 from ..sim.closed_loop import pid_gain_matrix, run_episodes, trajectory
-from ..task.cache import LRUCache
 from ..task.episode import DEFAULT_CONTROLLER_GAINS, DEFAULT_STEP, prepare_baselines, score, start_episode
 from ..task.metrics import CostWeights, EpisodeMetrics
 from ..task.scenario_sets import DEFAULT_DISTRIBUTION, check_set_name, scenario_set
@@ -19,14 +18,6 @@ from .render import draw, to_rgb
 
 MODES = ("tuning", "scheduling")
 DEFAULT_SEGMENT_S = 0.05
-#: Scenario sets kept built, one per (base scenario after the reset's options, set, size, jitter,
-#: randomize ranges). One cache serves every env of the process, because a vector env's sub-envs
-#: reset on the same sets: each building its own copy cost a 128-sub-env validation batch 128 builds
-#: of the 128-draw set (0.3 ms of CPU a draw, 4.9 s in all) where one does. Bounded, since the
-#: options of a reset may vary without end; the draws depend on the key alone, so sharing them
-#: changes no bit.
-SET_DRAWS_CACHE_SIZE = 64
-_SET_DRAWS = LRUCache(SET_DRAWS_CACHE_SIZE)
 
 
 class FlexJointClearanceEnv(gym.Env):
@@ -361,11 +352,7 @@ class FlexJointClearanceEnv(gym.Env):
             return self.scenario
         ranges = merged.pop("randomize", None) or self._set_ranges
         base = apply_options(self._base, merged, None)
-        key = (base, self.scenario_set, self.set_size, self._set_distribution, _ranges_key(ranges))
-        draws = _SET_DRAWS.get(key)
-        if draws is None:
-            draws = scenario_set(base, self.scenario_set, self.set_size, self._set_distribution, ranges)
-            _SET_DRAWS.put(key, draws)
+        draws = scenario_set(base, self.scenario_set, self.set_size, self._set_distribution, ranges)
         if draw is None:
             draw = int(self.np_random.integers(len(draws)))
         elif isinstance(draw, bool) or not isinstance(draw, (int, np.integer)) or not 0 <= draw < len(draws):
@@ -545,11 +532,3 @@ def _task(task_file, scenario):
         return load_task(task_file)
     except ValueError as error:
         raise ValueError(f"task_file: {error}") from None
-
-
-def _ranges_key(ranges) -> tuple | None:
-    """A hashable form of checked randomize ranges (their bounds as tuples of floats)."""
-    if not ranges:
-        return None
-    return tuple((field, tuple(np.atleast_1d(lo).tolist()), tuple(np.atleast_1d(hi).tolist()))
-                 for field, (lo, hi) in sorted(ranges.items()))

@@ -607,11 +607,12 @@ def randomized(scenario: Scenario, rng: np.random.Generator, ranges: dict) -> Sc
             raise ValueError(f"{key}: expected a (lo, hi) pair, got {ranges[key]!r}") from None
         size = N_JOINTS if key == "clearance_mm" else None
         shape = (N_JOINTS,) if size else ()
-        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         try:
+            lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
             lo, hi = np.broadcast_to(lo, shape), np.broadcast_to(hi, shape)
-        except ValueError:
-            raise ValueError(f"{key}: bounds must be scalars{' or 6 values' if size else ''}") from None
+        except (TypeError, ValueError):
+            raise ValueError(f"{key}: bounds must be numbers: scalars{' or 6 values' if size else ''} "
+                             f"(got {ranges[key]!r})") from None
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             raise ValueError(f"{key}: bounds must be finite (got {ranges[key]!r})")
         if np.any(lo > hi):

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .cache import LRUCache
 from .scenario import N_JOINTS, Scenario, randomized
 
 #: Root seed of each named set.
@@ -41,6 +42,13 @@ SET_SEEDS = {"train": 20261216, "validation": 20261217}
 #: Default number of draws of each named set.
 SET_SIZES = {"train": 8, "validation": 128}
 SET_NAMES = tuple(SET_SEEDS)
+#: Scenario sets kept built, one per (base, set, size, distribution, ranges). Every env of a process
+#: draws from them, because a vector env's sub-envs reset on the same sets: each building its own
+#: copy cost a 128-sub-env validation batch 128 builds of the 128-draw set (0.3 ms of CPU a draw,
+#: 4.9 s in all) where one does. Bounded, since an env's reset options may vary without end; the
+#: draws depend on the key alone, so sharing them changes no bit.
+SET_CACHE_SIZE = 64
+_SETS = LRUCache(SET_CACHE_SIZE)
 
 
 @dataclass(frozen=True)
@@ -120,6 +128,18 @@ def scenario_set(base: Scenario, name: str, size: int | None = None,
         raise ValueError(f"distribution: expected a ScenarioDistribution, got {type(distribution).__name__}")
     if ranges is not None and not isinstance(ranges, dict):
         raise ValueError(f"ranges: expected None or a dict {{field: (lo, hi)}}, got {type(ranges).__name__}")
+    key = _set_key(base, name, size, distribution, ranges)
+    draws = _SETS.get(key) if key is not None else None
+    if draws is None:
+        draws = _build_set(base, name, size, distribution, ranges)
+        if key is not None:
+            _SETS.put(key, draws)
+    return draws
+
+
+def _build_set(base: Scenario, name: str, size: int, distribution: ScenarioDistribution,
+               ranges: dict | None) -> tuple[Scenario, ...]:
+    """The draws of `scenario_set`, built (arguments checked there)."""
     draws = []
     for k in range(size):
         rng = np.random.default_rng([SET_SEEDS[name], k])
@@ -130,3 +150,21 @@ def scenario_set(base: Scenario, name: str, size: int | None = None,
         except ValueError as error:
             raise ValueError(f"scenario_set {name!r} draw {k} around {base.name!r} is infeasible: {error}") from None
     return tuple(draws)
+
+
+def _set_key(base, name, size, distribution, ranges) -> tuple | None:
+    """The cache key of a set: ranges as nested tuples of floats; None if they are malformed
+    (the build then raises the error that names the field)."""
+    if not ranges:
+        return (base, name, size, distribution, None)
+    try:
+        ranges_key = tuple((field, _bound_key(lo), _bound_key(hi)) for field, (lo, hi) in sorted(ranges.items()))
+    except (TypeError, ValueError):
+        return None
+    return (base, name, size, distribution, ranges_key)
+
+
+def _bound_key(bound) -> tuple:
+    """A hashable form of one range bound that keeps its shape (a scalar and a 1-vector differ)."""
+    values = np.asarray(bound, dtype=float)
+    return values.shape, tuple(values.ravel().tolist())

@@ -4,6 +4,8 @@ from __future__ import annotations
 from collections import OrderedDict
 from typing import Any, Hashable
 
+_MISSING = object()
+
 
 class LRUCache:
     """A mapping of at most ``maxsize`` entries; `get` and `put` mark an entry as just used."""
@@ -22,10 +24,11 @@ class LRUCache:
 
     def get(self, key: Hashable, default: Any = None) -> Any:
         """The value of ``key`` (marked as just used), or ``default``."""
-        if key not in self._entries:
+        value = self._entries.get(key, _MISSING)
+        if value is _MISSING:
             return default
         self._entries.move_to_end(key)
-        return self._entries[key]
+        return value
 
     def put(self, key: Hashable, value: Any) -> None:
         """Store ``value`` under ``key``, then forget the least recently used entries beyond ``maxsize``."""

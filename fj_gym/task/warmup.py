@@ -12,8 +12,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-#: Cold compile time of the closed loop measured on a fresh install (2 cores, docs/performance.md).
-COLD_COMPILE_S = 140
+#: Cold compile time of the closed loop on a fresh install (2 cores): 150–210 s measured
+#: (docs/performance.md, results/cold_start.md).
+COLD_COMPILE_S = 200
 
 
 def cache_is_warm() -> bool:

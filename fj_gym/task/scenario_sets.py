@@ -129,11 +129,12 @@ def scenario_set(base: Scenario, name: str, size: int | None = None,
     if ranges is not None and not isinstance(ranges, dict):
         raise ValueError(f"ranges: expected None or a dict {{field: (lo, hi)}}, got {type(ranges).__name__}")
     key = _set_key(base, name, size, distribution, ranges)
-    draws = _SETS.get(key) if key is not None else None
+    if key is None:  # malformed ranges: the build raises the error that names the field
+        return _build_set(base, name, size, distribution, ranges)
+    draws = _SETS.get(key)
     if draws is None:
         draws = _build_set(base, name, size, distribution, ranges)
-        if key is not None:
-            _SETS.put(key, draws)
+        _SETS.put(key, draws)
     return draws
 
 
@@ -155,10 +156,9 @@ def _build_set(base: Scenario, name: str, size: int, distribution: ScenarioDistr
 def _set_key(base, name, size, distribution, ranges) -> tuple | None:
     """The cache key of a set: ranges as nested tuples of floats; None if they are malformed
     (the build then raises the error that names the field)."""
-    if not ranges:
-        return (base, name, size, distribution, None)
     try:
-        ranges_key = tuple((field, _bound_key(lo), _bound_key(hi)) for field, (lo, hi) in sorted(ranges.items()))
+        ranges_key = (tuple((field, _bound_key(lo), _bound_key(hi)) for field, (lo, hi) in sorted(ranges.items()))
+                      if ranges else None)
     except (TypeError, ValueError):
         return None
     return (base, name, size, distribution, ranges_key)

@@ -42,3 +42,28 @@ def test_lru_cache_forgets_the_least_recently_used():
     assert cache.get("b", "missing") == "missing"
     with pytest.raises(ValueError, match="maxsize"):
         LRUCache(0)
+
+
+def test_lru_cache_get_or_build_builds_once_and_stores_nothing_for_a_failed_build():
+    cache = LRUCache(2)
+    builds = []
+
+    def build(value):
+        builds.append(value)
+        return value
+
+    assert cache.get_or_build("a", lambda: build(1)) == 1
+    assert cache.get_or_build("a", lambda: build(99)) == 1  # served, not rebuilt
+    assert builds == [1]
+    cache.put("b", 2)
+    cache.get_or_build("a", lambda: build(99))  # a hit marks "a" as just used
+    cache.put("c", 3)
+    assert "b" not in cache and "a" in cache
+
+    def refuse():
+        raise ValueError("bad input")
+
+    with pytest.raises(ValueError, match="bad input"):
+        cache.get_or_build("d", refuse)
+    assert "d" not in cache and len(cache) == 2
+    assert cache.get_or_build("none", lambda: None) is None and "none" in cache  # None is a value

@@ -95,10 +95,7 @@ class ArmSource:
             return self._from_urdf(clearance_mm, payload_kg, keywords)
         # from_urdf's damping depends on the payload, not on the clearance: one parse per payload
         key = (self, float(payload_kg))
-        arm = _URDF_ARMS.get(key)
-        if arm is None:
-            arm = self._from_urdf(0.0, payload_kg, keywords)
-            _URDF_ARMS.put(key, arm)
+        arm = _URDF_ARMS.get_or_build(key, lambda: self._from_urdf(0.0, payload_kg, keywords))
         return arm.with_clearance(np.broadcast_to(np.asarray(clearance_mm, dtype=float), (6,)) * 1e-3)
 
     def _from_urdf(self, clearance_mm, payload_kg, keywords) -> ArmModel:

@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 from collections import OrderedDict
-from typing import Any, Hashable
+from typing import Any, Callable, Hashable
 
 _MISSING = object()
 
 
 class LRUCache:
-    """A mapping of at most ``maxsize`` entries; `get` and `put` mark an entry as just used."""
+    """A mapping of at most ``maxsize`` entries; `get`, `get_or_build` and `put` mark an entry as just used."""
 
     def __init__(self, maxsize: int):
         if maxsize < 1:
@@ -28,6 +28,19 @@ class LRUCache:
         if value is _MISSING:
             return default
         self._entries.move_to_end(key)
+        return value
+
+    def get_or_build(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """The value of ``key``; on a miss, ``build()``'s value, stored under it first.
+
+        A build that raises stores nothing, so a bad input is refused again on the next call.
+        """
+        value = self._entries.get(key, _MISSING)
+        if value is _MISSING:
+            value = build()
+            self.put(key, value)
+        else:
+            self._entries.move_to_end(key)
         return value
 
     def put(self, key: Hashable, value: Any) -> None:

@@ -80,10 +80,7 @@ def start_episode(scenario: Scenario, gains: ControllerGains = DEFAULT_CONTROLLE
         hash(key)
     except TypeError:  # an unhashable override (an array): build it afresh
         return _new_episode(scenario, gains, step, plant_overrides)
-    template = _EPISODE_TEMPLATES.get(key)
-    if template is None:
-        template = _new_episode(scenario, gains, step, plant_overrides)
-        _EPISODE_TEMPLATES.put(key, template)
+    template = _EPISODE_TEMPLATES.get_or_build(key, lambda: _new_episode(scenario, gains, step, plant_overrides))
     return template.copy()
 
 

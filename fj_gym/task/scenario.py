@@ -445,11 +445,7 @@ def reference(scenario: Scenario) -> Reference:
     """Sample x_d, its derivatives and τ_pre at every control tick (cached per trajectory)."""
     key = tuple(getattr(scenario, name).tobytes() if isinstance(getattr(scenario, name), np.ndarray)
                 else getattr(scenario, name) for name in _REFERENCE_FIELDS)
-    cached = _REFERENCES.get(key)
-    if cached is None:
-        cached = _sample_reference(scenario)
-        _REFERENCES.put(key, cached)
-    return cached
+    return _REFERENCES.get_or_build(key, lambda: _sample_reference(scenario))
 
 
 def _sample_reference(scenario: Scenario) -> Reference:

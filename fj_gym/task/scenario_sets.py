@@ -131,11 +131,7 @@ def scenario_set(base: Scenario, name: str, size: int | None = None,
     key = _set_key(base, name, size, distribution, ranges)
     if key is None:  # malformed ranges: the build raises the error that names the field
         return _build_set(base, name, size, distribution, ranges)
-    draws = _SETS.get(key)
-    if draws is None:
-        draws = _build_set(base, name, size, distribution, ranges)
-        _SETS.put(key, draws)
-    return draws
+    return _SETS.get_or_build(key, lambda: _build_set(base, name, size, distribution, ranges))
 
 
 def _build_set(base: Scenario, name: str, size: int, distribution: ScenarioDistribution,

@@ -187,14 +187,10 @@ def load_task(path) -> Task:
     except OSError:
         raise ValueError(f"no such task file: {path}") from None
     key = (str(resolved), stat.st_mtime_ns, stat.st_size)
-    task = _TASKS.get(key)
-    if task is None:
-        try:
-            task = _read(resolved)
-        except ValueError as error:
-            raise ValueError(f"{path}: {error}") from None
-        _TASKS.put(key, task)
-    return task
+    try:
+        return _TASKS.get_or_build(key, lambda: _read(resolved))
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
 
 
 def _read(path: Path) -> Task:

@@ -1,5 +1,6 @@
 """The closed-loop task scenario: reference trajectory, τ_pre, registry, randomization."""
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -98,6 +99,9 @@ def test_frozen_readonly_hashable(paper):
         paper.q0[0] = 1.0
     assert paper == make_scenario("paper") and hash(paper) == hash(make_scenario("paper"))
     assert paper != paper.replace(seed=1)
+    hash(paper)  # the key is kept once built: a copy made after it still tells every field apart
+    assert hash(paper.replace(payload_kg=1.0)) != hash(paper) and paper.replace(payload_kg=1.0) != paper
+    assert pickle.loads(pickle.dumps(paper)) == paper and hash(pickle.loads(pickle.dumps(paper))) == hash(paper)
     np.testing.assert_allclose(np.linalg.norm(paper.impact_direction), 1.0)
     assert paper.replace(impact_direction=[0, 0, -3]).impact_direction.tolist() == [0, 0, -1]
     assert "Scenario(name='paper'" in repr(paper)

@@ -248,8 +248,12 @@ class Scenario:
 
     # ------------------------------------------------------------ identity
     def _key(self):
-        return tuple(getattr(self, f.name).tobytes() if isinstance(getattr(self, f.name), np.ndarray)
-                     else getattr(self, f.name) for f in dataclasses.fields(self))
+        # every field is immutable (a frozen dataclass of read-only arrays), so the key is built once
+        key = self.__dict__.get("_identity")
+        if key is None:
+            key = _values_key(self, [f.name for f in dataclasses.fields(self)])
+            object.__setattr__(self, "_identity", key)
+        return key
 
     def __eq__(self, other):
         if not isinstance(other, Scenario):
@@ -443,9 +447,14 @@ _REFERENCES = LRUCache(REFERENCE_CACHE_SIZE)
 
 def reference(scenario: Scenario) -> Reference:
     """Sample x_d, its derivatives and τ_pre at every control tick (cached per trajectory)."""
-    key = tuple(getattr(scenario, name).tobytes() if isinstance(getattr(scenario, name), np.ndarray)
-                else getattr(scenario, name) for name in _REFERENCE_FIELDS)
+    key = _values_key(scenario, _REFERENCE_FIELDS)
     return _REFERENCES.get_or_build(key, lambda: _sample_reference(scenario))
+
+
+def _values_key(scenario: Scenario, names) -> tuple:
+    """The values of the fields ``names`` as one hashable tuple, an array by its bytes."""
+    values = (getattr(scenario, name) for name in names)
+    return tuple(value.tobytes() if isinstance(value, np.ndarray) else value for value in values)
 
 
 def _sample_reference(scenario: Scenario) -> Reference:

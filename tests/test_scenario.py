@@ -101,7 +101,9 @@ def test_frozen_readonly_hashable(paper):
     assert paper != paper.replace(seed=1)
     hash(paper)  # the key is kept once built: a copy made after it still tells every field apart
     assert hash(paper.replace(payload_kg=1.0)) != hash(paper) and paper.replace(payload_kg=1.0) != paper
-    assert pickle.loads(pickle.dumps(paper)) == paper and hash(pickle.loads(pickle.dumps(paper))) == hash(paper)
+    copy = pickle.loads(pickle.dumps(paper))
+    assert "_identity" not in copy.__dict__  # the kept key does not travel
+    assert copy == paper and hash(copy) == hash(paper)
     np.testing.assert_allclose(np.linalg.norm(paper.impact_direction), 1.0)
     assert paper.replace(impact_direction=[0, 0, -3]).impact_direction.tolist() == [0, 0, -1]
     assert "Scenario(name='paper'" in repr(paper)

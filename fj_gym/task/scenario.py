@@ -255,6 +255,10 @@ class Scenario:
             object.__setattr__(self, "_identity", key)
         return key
 
+    def __getstate__(self):
+        # the kept key is a cache of the fields: a pickle (a worker's copy) carries the fields only
+        return {name: value for name, value in self.__dict__.items() if name != "_identity"}
+
     def __eq__(self, other):
         if not isinstance(other, Scenario):
             return NotImplemented

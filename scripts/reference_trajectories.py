@@ -43,10 +43,11 @@ def trajectories() -> dict:
 
 def platform() -> dict:
     """What the bits depend on beyond the source: the CPU numba compiles for and the library versions."""
-    import llvmlite.binding
     import numba
 
-    return {"cpu": llvmlite.binding.get_host_cpu_name(), "numba": numba.__version__, "numpy": np.__version__}
+    from fj_gym.bench.runner import host_cpu
+
+    return {"cpu": host_cpu(), "numba": numba.__version__, "numpy": np.__version__}
 
 
 def main(argv=None) -> int:

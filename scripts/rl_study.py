@@ -168,7 +168,19 @@ def cached_unit(units: Path, name: str, compute):
     if failed:  # never kept: a rerun computes it again instead of failing in the report
         raise RuntimeError(f"rl_study: unit {name} has failed evaluations: {'; '.join(failed)}")
     write_atomically(path, json.dumps(value, separators=(",", ":")) + "\n")
+    record_cpu(units, name)
     return value
+
+
+def record_cpu(units: Path, name: str) -> None:
+    """Note in `units/cpus.json` the CPU that unit ``name`` was computed on (units may run in different
+    sessions, on different machines: `fj_gym.bench.runner.host_cpu` says why that matters)."""
+    from fj_gym.bench.runner import host_cpu
+
+    path = units / "cpus.json"
+    cpus = json.loads(path.read_text()) if path.exists() else {}
+    cpus[name] = host_cpu()
+    write_atomically(path, json.dumps(cpus, indent=1, sort_keys=True) + "\n")
 
 
 def write_atomically(path: Path, text: str) -> None:
@@ -263,7 +275,7 @@ def baselines(args, units: Path) -> dict:
 def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float, timesteps: int, out: Path) -> dict:
     """One training run from `start_gains` with exploration `sigma`; its best model (on the selection
     scenarios) scored on the held-out ones."""
-    from baselines.rl.evaluate import NormalizedPolicy, evaluate_predictor
+    from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
 
     shutil.rmtree(out, ignore_errors=True)  # a run the last, interrupted study left unfinished
@@ -284,12 +296,16 @@ def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float,
     summary = train(config)
     policy = NormalizedPolicy.load(out, which="best")
     rows = evaluate_predictor(policy, scored, seeds=(seed,), draws=range(args.eval_draws))
+    # the start, scored here as well: policy and start then share the process and the CPU, so their paired
+    # difference is the training's, with no CPU noise in it (the baseline units may have run elsewhere)
+    start_rows = evaluate_predictor(ConstantGains(tuple(start_gains), "start"), scored, seeds=(seed,),
+                                    draws=range(args.eval_draws), kind="reference")
     if seed == 0 and algo == SHIPPED_ALGO:
         # kept beside the runs now (the run folder need not outlive the session), copied into the
         # package at the end (`--ship-to`): writing tracked files mid-study would dirty the tree
         ship_policy(out, rows, Path(args.work) / "shipped" / SHIPPED[kind], kind)
     return {"algo": algo, "kind": kind, "seed": seed, "sigma": sigma, "start_gains": list(start_gains),
-            "summary": summary, "rows": rows, "machine": machine}
+            "summary": summary, "rows": rows, "start_rows": start_rows, "machine": machine}
 
 
 def run_study(args) -> dict:
@@ -319,6 +335,8 @@ def run_study(args) -> dict:
             for seed in range(args.seeds):
                 record["runs"].append(cached_unit(units, f"{kind}-{algo}-{seed}", lambda: train_unit(
                     args, algo, kind, seed, starts[kind][seed], sigma, timesteps, work / f"{kind}-{algo}-{seed}")))
+    cpus = units / "cpus.json"
+    record["cpus"] = json.loads(cpus.read_text()) if cpus.exists() else {}
     return record
 
 
@@ -466,8 +484,7 @@ def policy_lines(record: dict, args, algo: str) -> list:
     if not runs:
         return []
     policy = seed_costs([run["rows"] for run in runs])
-    seeds = [run["seed"] for run in runs]
-    constant = seed_costs([base["constant"][seed]["rows"] for seed in seeds])
+    constant = seed_costs([run["start_rows"] for run in runs])  # scored in the run's own process
     fixed = {name: np.full(len(runs), np.mean([row["val_cost"] for row in rows]))
              for name, rows in (("untuned", base["untuned"]), ("lookup", base["lookup"]["rows"]),
                                 ("oracle", [o["row"] for o in base["oracle"]]))}
@@ -481,6 +498,7 @@ def policy_lines(record: dict, args, algo: str) -> list:
             f"| (b) strong constant (its own start) | {verdict_cell(policy, constant)} |",
             f"| (c) lookup | {verdict_cell(policy, fixed['lookup'])} |",
             f"| (d) oracle (distance) | {verdict_cell(policy, fixed['oracle'])} |", "",
+            "(b) is the run's start scored in the run's own process, on the same draws and CPU. "
             f"Seeds that end worse than their start on the held-out scenarios: {below_start} of {len(runs)}. "
             f"Training throughput: {throughput(runs)}.", "", flatness_line(runs), ""]
 
@@ -511,7 +529,7 @@ def scheduler_lines(record: dict, args) -> list:
     for algo in sorted({r["algo"] for r in runs}):
         mine = [r for r in runs if r["algo"] == algo]
         policy = seed_costs([r["rows"] for r in mine])
-        constant = seed_costs([record["scheduler_constant"][r["seed"]]["rows"] for r in mine])
+        constant = seed_costs([r["start_rows"] for r in mine])  # scored in the run's own process
         untuned = np.full(len(mine), seed_costs([record["scheduler_untuned"]["rows"]])[0])
         lines.append(f"| {algo} | {iqm_ci(policy)} | {verdict_cell(policy, untuned)} | "
                      f"{verdict_cell(policy, constant)} | {throughput(mine)} |")
@@ -529,6 +547,7 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
              f"`results/rl_units/`); every unit from commit {provenance().git_commit}. J = 1 is untuned, lower is "
              "better. Verdicts: the 95% percentile-bootstrap CI of the mean per-seed paired difference; a CI that "
              "contains 0 is a tie. IQM: interquartile mean over seeds (rliable).", ""]
+    lines += cpu_lines(record.get("cpus", {}))
     lines += baseline_lines(record, args)
     for algo in args["algos"]:
         lines += policy_lines(record, args, algo)
@@ -544,6 +563,18 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
     path = out / "rl.md"
     path.write_text("\n".join(lines))
     return path
+
+
+def cpu_lines(cpus: dict) -> list:
+    """Which CPUs the units ran on (`units/cpus.json`); a warning where there are several."""
+    counts = {cpu: sum(value == cpu for value in cpus.values()) for cpu in sorted(set(cpus.values()))}
+    listed = ", ".join(f"{cpu} ({count} units)" for cpu, count in counts.items())
+    if len(counts) <= 1:
+        return [f"Every unit ran on one kind of CPU: {listed or 'not recorded'}.", ""]
+    return [f"**Mixed CPUs**: the units ran on {len(counts)} kinds of CPU: {listed}. Numba compiles for the host, "
+            "and the contact grows last-bit differences into per-draw J differences of up to a few percent. Each "
+            "policy's verdict against its start pairs it with the start scored in its own unit (one process, one "
+            "CPU); the other baselines come from their own units and carry that noise.", ""]
 
 
 def plot_curves(record: dict, path: Path) -> None:

@@ -55,7 +55,8 @@ def test_tiny_plan_rows_and_report(pool_runs):
     for row in rows:
         assert row["error"] is None
         for name in ("val_cost", "val_se", "train_best_cost", "best_gains", "ripple_Nm", "settling_s",
-                     "tracking_rms_rad", "validation_evaluations", "git_commit", "version_numpy", "tuner_settings"):
+                     "tracking_rms_rad", "validation_evaluations", "git_commit", "version_numpy", "tuner_settings",
+                     "host_cpu"):
             assert row[name] is not None, name
     tuner_rows = [r for r in rows if r["kind"] == "tuner"]
     assert {r["budget"] for r in tuner_rows} == set(TOY.budgets)  # equal budget for every row

@@ -181,6 +181,14 @@ def test_mixed_commits_and_dirty_trees_are_flagged_and_one_clean_commit_is_not()
     assert "Mixed commits" in top and "bbbbbbbbbb (1 rows)" in top
 
 
+def test_rows_of_two_kinds_of_cpu_are_flagged_and_of_one_are_not():
+    one_cpu = [row("a", s, 1.0, host_cpu="znver4") for s in range(3)]
+    assert provenance_warnings(one_cpu) == []
+    two = one_cpu + [row("a", 3, 1.0, host_cpu="znver3")]
+    assert [w.split(":")[0] for w in provenance_warnings(two)] == ["**Mixed CPUs**"]
+    assert "znver3 (1 rows), znver4 (3 rows)" in provenance_warnings(two)[0]
+
+
 def test_cost_columns_show_cpu_seconds_and_episodes_where_rows_have_them():
     old = [untuned()] + [row("a", s, 1.0) for s in range(3)]
     new = [untuned()] + [row("a", s, 1.0, cpu_s=10.0 + s, episodes=400) for s in range(3)]

@@ -269,7 +269,7 @@ def test_constant_gains_score_as_the_tuning_problem_validates():
     assert row["error"] is None and row["val_costs"] == validation.costs[0].tolist()
     assert row["val_cost"] == pytest.approx(validation.mean[0]) and row["val_se"] == pytest.approx(validation.se[0])
     for key in ("plan", "kind", "tuner", "scenario", "seed", "budget", "evaluations", "val_n_draws", "ripple_Nm",
-                "settling_s", "tracking_rms_rad", "diverged_fraction", "best_gains", "wall_s", "git_commit"):
+                "settling_s", "tracking_rms_rad", "diverged_fraction", "best_gains", "wall_s", "git_commit", "host_cpu"):
         assert key in row, key
 
 

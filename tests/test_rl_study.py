@@ -1,5 +1,6 @@
 """scripts/rl_study.py: units kept and resumed, settings and commit checked, seed-aware verdicts, the report."""
 import argparse
+import json
 
 import numpy as np
 import pytest
@@ -74,9 +75,10 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
     constants = [{"seed": s, "tuned": {"source": "tuner", "gains": [1.0, 2.0, 3.0]}, "rows": _rows(0.95 + 0.01 * s)}
                  for s in range(5)]
     runs = [{"algo": "ppo", "kind": kind, "seed": s, "sigma": 0.1, "summary": summary(policy_cost),
-             "rows": _rows(policy_cost + 0.01 * s, 4 if kind == "amortized" else 1)}
+             "rows": _rows(policy_cost + 0.01 * s, 4 if kind == "amortized" else 1),
+             "start_rows": _rows(0.95 + 0.01 * s, 4 if kind == "amortized" else 1)}
             for kind in ("amortized", "scheduler") for s in range(5)]
-    return {"args": args, "runs": runs,
+    return {"args": args, "runs": runs, "cpus": {"untuned": "znver4", "amortized-ppo-0": "znver4"},
             "baselines": {"untuned": _rows(1.0), "constant": constants, "lookup": {"rows": _rows(0.93)},
                           "oracle": [{"row": row} for row in _rows(0.9)]},
             "sweep": {"ppo (amortized)": [{"sigma": 0.1, "summary": summary(policy_cost)},
@@ -98,8 +100,21 @@ def test_the_report_answers_each_baseline_from_the_paired_ci(rl_study, tmp_path,
     assert f"Seeds that end worse than their start on the held-out scenarios: {worse_seeds} of 5" in text
     assert "| ppo (amortized) | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
     assert "over the second half J moves by" in text
+    assert "Every unit ran on one kind of CPU: znver4 (2 units)." in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_units_of_two_cpus_are_flagged(rl_study):
+    assert "**Mixed CPUs**: the units ran on 2 kinds of CPU: znver3 (1 units), znver4 (2 units)" in "\n".join(
+        rl_study.cpu_lines({"untuned": "znver4", "constant-0": "znver3", "amortized-ppo-0": "znver4"}))
+
+
+def test_a_kept_unit_notes_its_cpu(rl_study, tmp_path):
+    from fj_gym.bench.runner import host_cpu
+
+    rl_study.cached_unit(tmp_path, "unit", lambda: {"value": 1.0})
+    assert json.loads((tmp_path / "cpus.json").read_text()) == {"unit": host_cpu()}
 
 
 def test_a_unit_with_a_failed_evaluation_is_not_kept(rl_study, tmp_path):

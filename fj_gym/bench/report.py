@@ -4,7 +4,7 @@ Writes summary.md, summary.csv, convergence.png, ecdf.png, gains.png and one
 critical-difference diagram cd_<scenario>_<budget>.png per table into DIR. One
 table per (scenario, budget); the reference points of that scenario (scored
 once on the same held-out set) head every table. summary.md opens with what
-limits its reading: mixed commits or dirty trees in the rows, tables whose
+limits its reading: mixed commits, dirty trees or CPUs in the rows, tables whose
 seeds cannot reach significance after correction, rows one draw decides.
 """
 from __future__ import annotations
@@ -119,7 +119,8 @@ def targets_lines(rows, known: dict) -> list:
 
 # ------------------------------------------------------------ what limits the reading
 def provenance_warnings(rows) -> list:
-    """Lines for the top of a report: rows from more than one commit, rows from uncommitted trees."""
+    """Lines for the top of a report: rows from more than one commit, rows from uncommitted trees, rows
+    from more than one kind of CPU (`host_cpu`; rows from before it was recorded count as one kind)."""
     commits = defaultdict(int)
     for row in rows:
         commits[str(row.get("git_commit"))[:10]] += 1
@@ -132,6 +133,14 @@ def provenance_warnings(rows) -> list:
     if dirty:
         warnings.append(f"**Dirty trees**: {dirty} of {len(rows)} rows come from an uncommitted tree "
                         "(`git_dirty` true or not recorded): their code is not in any commit.")
+    cpus = defaultdict(int)
+    for row in rows:
+        cpus[str(row.get("host_cpu", "not recorded"))] += 1
+    if len(cpus) > 1:
+        listed = ", ".join(f"{cpu} ({count} rows)" for cpu, count in sorted(cpus.items()))
+        warnings.append(f"**Mixed CPUs**: the rows were computed on {len(cpus)} kinds of CPU: {listed}. Numba "
+                        "compiles for the host, and the contact grows last-bit differences into per-draw J "
+                        "differences of up to a few percent, so rows of different CPUs differ by that noise too.")
     return warnings
 
 

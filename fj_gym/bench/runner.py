@@ -86,6 +86,10 @@ class Cell:
         return [cell_key({**asdict(self), "budget": budget}) for budget in self.reports]
 
 
+#: the row fields that say what produced a row (`provenance`, `host_cpu`), the same in every row of a cell
+PROVENANCE_PREFIXES = ("version_", "git_", "host_")
+
+
 @dataclass(frozen=True)
 class Provenance:
     """What produced the rows: package versions and the git commit (computed once, in the parent)."""
@@ -93,6 +97,18 @@ class Provenance:
     versions: dict
     git_commit: str | None
     git_dirty: bool | None
+
+
+def host_cpu() -> str:
+    """The CPU that numba compiles for here (LLVM's name, e.g. "znver4"): part of what the bits depend on.
+
+    On another CPU another SIMD width rounds a reduction differently, and the stiff contact grows
+    those last-bit differences into per-draw J differences of up to a few percent (rows of znver3
+    rescored on znver5: up to 5% on single `paper` draws, 0.2% on a mean of 32, correlation 0.988).
+    Recorded where a row is computed (a pool or Dask worker), not in the parent."""
+    import llvmlite.binding
+
+    return str(llvmlite.binding.get_host_cpu_name())
 
 
 def provenance() -> Provenance:
@@ -207,7 +223,7 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
     row["wall_s"] = time.perf_counter() - started
     row["cpu_s"] = cpu_seconds() - cpu_started
     row.update({f"version_{name}": value for name, value in source.versions.items()})
-    row["git_commit"], row["git_dirty"] = source.git_commit, source.git_dirty
+    row["git_commit"], row["git_dirty"], row["host_cpu"] = source.git_commit, source.git_dirty, host_cpu()
     if row["error"] is not None:  # every reported budget gets the error row: none is lost
         return [{**row, "budget": budget} for budget in cell.reports]
     per_evaluation = getattr(problem, "train_size", None)
@@ -216,7 +232,7 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
     for early in earlier:
         early["episodes"] = (None if per_evaluation is None
                              else early["evaluations"] * int(per_evaluation) + early["validation_evaluations"])
-        early.update({key: row[key] for key in row if key.startswith("version_") or key.startswith("git_")})
+        early.update({key: row[key] for key in row if key.startswith(PROVENANCE_PREFIXES)})
     return earlier + [row]
 
 
@@ -370,7 +386,7 @@ def _earlier_row(row: dict, budget: int, unit_problem, validation, distinct, mar
     gains, train_cost = unit_problem.incumbent_at(budget)
     index = distinct[point_key(gains)]
     kept = [i for i, mark in enumerate(marks) if mark <= budget]
-    early = {key: value for key, value in row.items() if not key.startswith(("version_", "git_"))}
+    early = {key: value for key, value in row.items() if not key.startswith(PROVENANCE_PREFIXES)}
     for name in row.get("reported_points") or []:  # points reported at the end of the run belong to its row
         for suffix in ("_gains", "_val_cost", "_val_se"):
             early.pop(f"{name}{suffix}", None)

@@ -13,7 +13,9 @@ first `--eval-draws` draws of its validation set:
    one run per seed, its incumbent (or the no-PID or paper gains, where they train better); the
    *lookup*, gains tuned (`--lookup-budget` each) at every point of a clearance × payload grid
    (`LOOKUP_CLEARANCES_MM` × `LOOKUP_PAYLOADS_KG`) and interpolated (`baselines.rl.lookup`); the
-   *oracle*, gains tuned on each held-out scenario itself (`--oracle-budget`).
+   *oracle*, gains tuned on each held-out scenario itself (`--oracle-budget`). Each grid point and
+   oracle keeps the no-PID or paper gains where they train better, as the constant does
+   (`FIXED_CANDIDATES`).
 2. **Training that cannot end below its start**: each policy starts at its seed's best constant
    (`baselines.rl.initial_policy`), with an exploration scale chosen by a sweep
    (`--sigmas`, one seed, `--sweep-timesteps`), keeps its best model on selection scenarios
@@ -68,6 +70,10 @@ LOOKUP_PAYLOADS_KG = (0.0, 2.5, 5.0)
 #: draws 0 .. --eval-draws - 1 below it, so selection and scoring never share a draw's impact or seed
 SELECTION_FIRST_DRAW = 48
 UNTUNED_GAINS = (0.0, 0.0, 0.0)
+#: fixed candidates that every tuned baseline (constant, lookup point, oracle) is also scored with on its
+#: training draws, the best kept: CMA-ES from a random start can end in the saturated part of the cost,
+#: J ~ 3.2 (measured: 2 of 4 oracle and 3 of 9 lookup searches at seed 0, 100-200 evaluations)
+FIXED_CANDIDATES = {"no-pid": UNTUNED_GAINS, "paper": PAPER_GAINS}
 #: training draws of one evaluation of a constant on the whole mix (twice the bench's 8: the mix is broad)
 MIX_TRAIN_SIZE = 16
 #: the training seed of the exploration sweep (not one of the study's seeds 0..N-1)
@@ -255,19 +261,19 @@ def baselines(args, units: Path) -> dict:
 
     def constant(seed):
         tuned = tune_constant([mix_scenario(args)], args.constant_tuner, args.constant_budget, seed,
-                              also={"no-pid": UNTUNED_GAINS, "paper": PAPER_GAINS}, train_size=MIX_TRAIN_SIZE)
+                              also=FIXED_CANDIDATES, train_size=MIX_TRAIN_SIZE)
         return {"seed": seed, "tuned": tuned, "rows": score(ConstantGains(tuple(tuned["gains"]), "best-constant"))}
 
     record["constant"] = [cached_unit(units, f"constant-{seed}", lambda: constant(seed)) for seed in range(args.seeds)]
     grid = [[cached_unit(units, f"lookup-{i}-{j}", lambda: tune_constant(
-        scenarios(args.scenario, [(c, p)]), args.constant_tuner, args.lookup_budget, 0))
+        scenarios(args.scenario, [(c, p)]), args.constant_tuner, args.lookup_budget, 0, also=FIXED_CANDIDATES))
         for j, p in enumerate(LOOKUP_PAYLOADS_KG)] for i, c in enumerate(LOOKUP_CLEARANCES_MM)]
     lookup = LookupGains(LOOKUP_CLEARANCES_MM, LOOKUP_PAYLOADS_KG, tuple(tuple(tuple(g["gains"]) for g in row)
                                                                        for row in grid))
     record["lookup"] = {"grid": grid, "rows": cached_unit(units, "lookup-scores", lambda: score(lookup))}
     record["oracle"] = [cached_unit(units, f"oracle-{index}", lambda: (lambda tuned: {
         "tuned": tuned, "row": score(ConstantGains(tuple(tuned["gains"]), "oracle"), [scenario])[0]})(
-        tune_constant([scenario], args.constant_tuner, args.oracle_budget, 0)))
+        tune_constant([scenario], args.constant_tuner, args.oracle_budget, 0, also=FIXED_CANDIDATES)))
         for index, scenario in enumerate(held_out)]
     return record
 
@@ -359,7 +365,7 @@ def scheduler_constant(args, seed: int) -> dict:
     from baselines.rl.evaluate import ConstantGains, evaluate_predictor
 
     tuned = tune_constant([{"scenario": args.scenario}], args.constant_tuner, args.constant_budget, seed,
-                          also={"no-pid": UNTUNED_GAINS, "paper": PAPER_GAINS})
+                          also=FIXED_CANDIDATES)
     rows = evaluate_predictor(ConstantGains(tuple(tuned["gains"]), "best-constant"), [scheduler_scored(args)],
                               draws=range(args.eval_draws), kind="reference")
     return {"seed": seed, "tuned": tuned, "rows": rows}

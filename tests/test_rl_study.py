@@ -154,3 +154,22 @@ def test_the_flatness_line_tells_a_falling_curve_from_a_flat_one(rl_study):
 
     assert "still falling" in rl_study.flatness_line(runs(-0.01))
     assert "flat within the noise" in rl_study.flatness_line(runs(0.0))
+
+
+def test_every_tuned_baseline_is_also_scored_at_no_pid_and_the_paper_gains(rl_study, tmp_path, monkeypatch):
+    import baselines.rl.evaluate as evaluate
+
+    calls = []
+
+    def tune_constant(env_list, tuner, budget, seed, also=None, train_size=None):
+        calls.append(also)
+        return {"source": "no-pid", "gains": [0.0, 0.0, 0.0], "train_cost": 1.0, "evaluations": budget, "wall_s": 0.0}
+
+    monkeypatch.setattr(rl_study, "tune_constant", tune_constant)
+    monkeypatch.setattr(evaluate, "evaluate_predictor", lambda predictor, scenarios, **kwargs: [
+        {"scenario": str(s), "val_cost": 1.0, "val_se": 0.0} for s in scenarios])
+    args = rl_study.parse_args(["--seeds", "2"])
+    rl_study.baselines(args, tmp_path)
+    lookup_points = len(rl_study.LOOKUP_CLEARANCES_MM) * len(rl_study.LOOKUP_PAYLOADS_KG)
+    assert len(calls) == 2 + lookup_points + len(rl_study.HELD_OUT)  # constants, grid points, oracles
+    assert all(also == rl_study.FIXED_CANDIDATES for also in calls)

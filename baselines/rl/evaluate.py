@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from fj_gym.bench.runner import host_cpu, provenance
+from fj_gym.bench.runner import provenance, provenance_fields
 from fj_gym.envs import ENV_ID
 from fj_gym.constants import PID_HIGH, PID_LOW
 from fj_gym.task.scenario_sets import set_size
@@ -258,7 +258,7 @@ def evaluate_predictor(predictor, scenarios, seeds=(0,), *, name: str | None = N
     every row (e.g. training wall time, timesteps). An exception in one run becomes that row's
     `error`; the others go on.
     """
-    source, cpu = provenance(), host_cpu()
+    fields = provenance_fields(provenance())
     label = name or getattr(predictor, "name", type(predictor).__name__)
     if draws is None:
         draws = range(set_size("validation")) if scenario_set is not None else range(8)
@@ -294,7 +294,6 @@ def evaluate_predictor(predictor, scenarios, seeds=(0,), *, name: str | None = N
                 row["error"] = f"{type(exc).__name__}: {exc}"
             row["wall_s"] = time.perf_counter() - started
             row.update(extra or {})
-            row.update({f"version_{key}": value for key, value in source.versions.items()})
-            row["git_commit"], row["git_dirty"], row["host_cpu"] = source.git_commit, source.git_dirty, cpu
+            row.update(fields)
             rows.append(row)
     return rows

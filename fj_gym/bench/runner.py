@@ -111,6 +111,14 @@ def host_cpu() -> str:
     return str(llvmlite.binding.get_host_cpu_name())
 
 
+def provenance_fields(source: Provenance) -> dict:
+    """A row's provenance fields: ``version_*``, ``git_commit``, ``git_dirty`` and ``host_cpu`` (taken here,
+    in the process that computes the row)."""
+    fields = {f"version_{name}": value for name, value in source.versions.items()}
+    fields.update(git_commit=source.git_commit, git_dirty=source.git_dirty, host_cpu=host_cpu())
+    return fields
+
+
 def provenance() -> Provenance:
     from importlib import metadata
 
@@ -222,8 +230,7 @@ def run_cell_rows(cell: Cell, source: Provenance) -> list[dict]:
                 pass
     row["wall_s"] = time.perf_counter() - started
     row["cpu_s"] = cpu_seconds() - cpu_started
-    row.update({f"version_{name}": value for name, value in source.versions.items()})
-    row["git_commit"], row["git_dirty"], row["host_cpu"] = source.git_commit, source.git_dirty, host_cpu()
+    row.update(provenance_fields(source))
     if row["error"] is not None:  # every reported budget gets the error row: none is lost
         return [{**row, "budget": budget} for budget in cell.reports]
     per_evaluation = getattr(problem, "train_size", None)

@@ -12,7 +12,9 @@ Settings and why
 * Search runs in the unit cube, x = lower + z * width, so one sigma fits
   coordinates of different widths (the PID box is 40 x 60 x 60).
 * ``sigma0=0.25`` of the width: pycma's advice (about 1/4 of the domain).
-* x0 uniform in the box; popsize pycma's default 4 + floor(3 ln d).
+* x0 uniform in the box, or the first run from a given point (``x0``: a search that
+  starts at a known controller, as `scripts/rl_study.py`'s baselines start at the untuned
+  one); popsize pycma's default 4 + floor(3 ln d).
 * Bounds via pycma's ``bounds=[0, 1]`` option with its default
   ``BoundTransform`` (a smooth map into the box): every point pycma's ask()
   returns is feasible, and tell() gets those same points back.
@@ -38,7 +40,7 @@ import numpy as np
 from optimizers.budget import budget_free_from, budget_size
 from optimizers.interfaces import AskTellTuner
 from optimizers.registry import register
-from optimizers.checks import positive_float, positive_int
+from optimizers.checks import as_points_in_box, positive_float, positive_int
 
 from .optional import require
 
@@ -58,6 +60,9 @@ class CMAES(AskTellTuner):
         Start a new run when pycma stops (True) or stop the tuner (False).
     options : dict or None
         Extra pycma options (merged over the ones above).
+    x0 : sequence of d floats or None
+        The first run's start, a point of ``bounds`` (None: uniform in the box); restarts start
+        uniformly at random either way.
     """
 
     @classmethod
@@ -66,7 +71,7 @@ class CMAES(AskTellTuner):
         return budget_free_from(4 + int(math.floor(3.0 * math.log(max(2, dim)))))
 
     def __init__(self, bounds, seed, budget=None, *, sigma0: float = 0.25, popsize: int | None = None,
-                 restarts: bool = True, options: dict | None = None):
+                 restarts: bool = True, options: dict | None = None, x0=None):
         super().__init__(bounds, seed, budget)
         require("cma", "cma", "cmaes")  # fail at construction, not at the first ask
         self.sigma0 = positive_float("sigma0", sigma0)
@@ -77,11 +82,18 @@ class CMAES(AskTellTuner):
             self.popsize = budget_size(pycma_default, budget, 2)  # else pycma's own default, as before
         self.restarts = bool(restarts)
         self.extra_options = dict(options or {})
+        self._first_x0 = None if x0 is None else (self._point_in_box("x0", x0) - self.lower) / self.width
         self.run_log: list[dict] = []
         self._es = None
         self._asked = None
         self._done_reasons: dict = {}
         self._start_run()
+
+    def _point_in_box(self, name: str, point) -> np.ndarray:
+        try:
+            return as_points_in_box(np.asarray(point, dtype=float).reshape(1, -1), self.bounds)[0]
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{name} must be one point of the box ({self.dim} finite floats inside it): {error}") from None
 
     def _start_run(self) -> None:
         cma = require("cma", "cma", "cmaes")
@@ -94,7 +106,9 @@ class CMAES(AskTellTuner):
         if self.popsize is not None:
             options["popsize"] = self.popsize
         options.update(self.extra_options)
-        x0 = self.rng.random(self._search_dim)
+        x0 = self.rng.random(self._search_dim)  # drawn either way, so a given x0 leaves the seeds' stream alone
+        if self._first_x0 is not None:
+            x0[: self.dim], self._first_x0 = self._first_x0, None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             self._es = cma.CMAEvolutionStrategy(x0, self.sigma0, options)

@@ -58,6 +58,17 @@ def make(name: str, bounds, seed: int, budget: int | None = None, **settings):
     return factory(bounds=bounds, seed=seed, budget=budget, **settings)
 
 
+def setting_names(name: str) -> tuple[str, ...]:
+    """The settings (keyword-only constructor arguments) tuner ``name`` accepts, e.g. CMA-ES's ``x0``."""
+    import inspect
+
+    known = available()
+    if name not in known:
+        raise ValueError(f"unknown tuner {name!r}; available: {known}")
+    parameters = inspect.signature(_TUNERS[name]).parameters.values()
+    return tuple(p.name for p in parameters if p.kind is inspect.Parameter.KEYWORD_ONLY)
+
+
 def missing_packages(name: str) -> tuple[str, ...]:
     """The modules tuner ``name`` declares in its ``requires`` attribute that are not installed
     (its optional extra, e.g. ``fj-gym[strong]``); () when it needs nothing beyond the core."""

@@ -10,12 +10,15 @@ first `--eval-draws` draws of its validation set:
 1. **Baselines** an RL result must beat: *untuned* (J = 1 by the cost's normalisation); the
    *strong best constant*, `--constant-tuner` (default CMA-ES) with `--constant-budget` (200)
    evaluations of the mean training J over the training mix (clearance 0-0.5 mm, payload 0-5 kg),
-   one run per seed, its incumbent (or the no-PID or paper gains, where they train better); the
-   *lookup*, gains tuned (`--lookup-budget` each) at every point of a clearance × payload grid
-   (`LOOKUP_CLEARANCES_MM` × `LOOKUP_PAYLOADS_KG`) and interpolated (`baselines.rl.lookup`); the
-   *oracle*, gains tuned on each held-out scenario itself (`--oracle-budget`). Each grid point and
-   oracle keeps the no-PID or paper gains where they train better, as the constant does
-   (`FIXED_CANDIDATES`).
+   one run per seed, its incumbent (or the no-PID or paper gains, `FIXED_CANDIDATES`, where they
+   train better); the *lookup*, gains tuned (`--lookup-budget` each) at every point of a
+   clearance × payload grid (`LOOKUP_CLEARANCES_MM` × `LOOKUP_PAYLOADS_KG`) and interpolated
+   (`baselines.rl.lookup`); the *oracle*, gains tuned on each held-out scenario itself
+   (`--oracle-budget`). Every search starts at the untuned gains (CMA-ES's `x0`, with a step of
+   `START_SIGMA0` box widths; its restarts start at random). Each grid point and oracle also scores every gain vector the study already knows
+   on its own training draws and keeps the best (`best_known_candidates`: the fixed candidates and
+   every seed's strong constant; the oracle also the lookup's gains at its scenario), so neither
+   ends worse, where it trains, than a constant.
 2. **Training that cannot end below its start**: each policy starts at its seed's best constant
    (`baselines.rl.initial_policy`), with an exploration scale chosen by a sweep
    (`--sigmas`, one seed, `--sweep-timesteps`), keeps its best model on selection scenarios
@@ -74,6 +77,12 @@ UNTUNED_GAINS = (0.0, 0.0, 0.0)
 #: training draws, the best kept: CMA-ES from a random start can end in the saturated part of the cost,
 #: J ~ 3.2 (measured: 2 of 4 oracle and 3 of 9 lookup searches at seed 0, 100-200 evaluations)
 FIXED_CANDIDATES = {"no-pid": UNTUNED_GAINS, "paper": PAPER_GAINS}
+#: CMA-ES's first step size from the untuned start, a fraction of the box width. pycma's 1/4 is for
+#: a start with no knowledge; the box is mostly worse than untuned (97.5% of uniform samples) and J
+#: moves 30x across Ki's range, so a quarter-box step mostly samples the saturated cost. Chosen on
+#: the strong constant's own training J (200 evaluations; not on a scored draw): from no PID, 0.25
+#: gave 0.890 (seed 0) and 1.019 (seed 3, worse than no PID), 0.1 gave 0.950 (seed 3) and 0.875 (seed 4)
+START_SIGMA0 = 0.1
 #: training draws of one evaluation of a constant on the whole mix (twice the bench's 8: the mix is broad)
 MIX_TRAIN_SIZE = 16
 #: the training seed of the exploration sweep (not one of the study's seeds 0..N-1)
@@ -128,8 +137,9 @@ class MixtureProblem:
 
 
 def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also: dict | None = None,
-                  train_size: int | None = None) -> dict:
-    """Best gains of `tuner` on the mean training-set J of `env_list` in `budget` evaluations; `also`
+                  train_size: int | None = None, start=UNTUNED_GAINS) -> dict:
+    """Best gains of `tuner` on the mean training-set J of `env_list` in `budget` evaluations, its
+    search started at the gains `start` where the tuner takes a start (`x0`, as CMA-ES does); `also`
     ({name: gains}) are fixed candidates scored on the same training draws (one evaluation each), and
     the best of all is returned with its name under "source" ("tuner" for the incumbent)."""
     import fj_gym
@@ -142,7 +152,8 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also
     try:
         problem = problems[0] if len(problems) == 1 else MixtureProblem(problems, budget)
         unit_problem = UnitBoxProblem(problem, native=tuner in NATIVE_COORDINATE_TUNERS)
-        instance = optimizers.make(tuner, bounds=unit_problem.bounds, seed=seed, budget=budget)
+        instance = optimizers.make(tuner, bounds=unit_problem.bounds, seed=seed, budget=budget,
+                                   **start_settings(tuner, unit_problem, start))
         started = time.perf_counter()
         optimizers.minimize_problem(instance, unit_problem)
         gains, train_cost = unit_problem.incumbent_at(unit_problem.charged)
@@ -161,6 +172,20 @@ def tune_constant(env_list: list[dict], tuner: str, budget: int, seed: int, also
     finally:
         for inner in problems:
             inner.close()
+
+
+def start_settings(tuner: str, unit_problem, start) -> dict:
+    """The settings that start `tuner`'s search at the gains `start` (None: its own default start):
+    `x0`, and `sigma0 = START_SIGMA0` with it, for the tuners that take them (CMA-ES); {} for others."""
+    from optimizers.registry import setting_names
+
+    names = setting_names(tuner)
+    if start is None or "x0" not in names:
+        return {}
+    settings = {"x0": unit_problem.to_unit(start)[0]}
+    if "sigma0" in names:
+        settings["sigma0"] = START_SIGMA0
+    return settings
 
 
 # ----------------------------------------------------------------- units
@@ -246,6 +271,18 @@ def machine_record(n_envs: int) -> dict:
 
 
 # ----------------------------------------------------------------- the study
+def best_known_candidates(constants: list[dict]) -> dict:
+    """FIXED_CANDIDATES and every seed's strong constant (each distinct gain vector once), the fixed
+    candidates of the lookup's grid points and the oracles: neither may keep worse gains, on its own
+    training draws, than one the study already knows."""
+    known = dict(FIXED_CANDIDATES)
+    for unit in constants:
+        gains = tuple(float(g) for g in unit["tuned"]["gains"])
+        if gains not in {tuple(map(float, g)) for g in known.values()}:
+            known[f"constant-{unit['seed']}"] = gains
+    return known
+
+
 def baselines(args, units: Path) -> dict:
     """Untuned, the strong constant per seed, the lookup and the oracle, each scored on HELD_OUT."""
     from baselines.rl.evaluate import ConstantGains, evaluate_predictor
@@ -265,16 +302,21 @@ def baselines(args, units: Path) -> dict:
         return {"seed": seed, "tuned": tuned, "rows": score(ConstantGains(tuple(tuned["gains"]), "best-constant"))}
 
     record["constant"] = [cached_unit(units, f"constant-{seed}", lambda: constant(seed)) for seed in range(args.seeds)]
+    known = best_known_candidates(record["constant"])
     grid = [[cached_unit(units, f"lookup-{i}-{j}", lambda: tune_constant(
-        scenarios(args.scenario, [(c, p)]), args.constant_tuner, args.lookup_budget, 0, also=FIXED_CANDIDATES))
+        scenarios(args.scenario, [(c, p)]), args.constant_tuner, args.lookup_budget, 0, also=known))
         for j, p in enumerate(LOOKUP_PAYLOADS_KG)] for i, c in enumerate(LOOKUP_CLEARANCES_MM)]
     lookup = LookupGains(LOOKUP_CLEARANCES_MM, LOOKUP_PAYLOADS_KG, tuple(tuple(tuple(g["gains"]) for g in row)
                                                                        for row in grid))
     record["lookup"] = {"grid": grid, "rows": cached_unit(units, "lookup-scores", lambda: score(lookup))}
-    record["oracle"] = [cached_unit(units, f"oracle-{index}", lambda: (lambda tuned: {
-        "tuned": tuned, "row": score(ConstantGains(tuple(tuned["gains"]), "oracle"), [scenario])[0]})(
-        tune_constant([scenario], args.constant_tuner, args.oracle_budget, 0, also=FIXED_CANDIDATES)))
-        for index, scenario in enumerate(held_out)]
+
+    def oracle(index):
+        scenario = held_out[index]
+        candidates = {**known, "lookup": tuple(lookup.gains_at(*HELD_OUT[index])[0])}
+        tuned = tune_constant([scenario], args.constant_tuner, args.oracle_budget, 0, also=candidates)
+        return {"tuned": tuned, "row": score(ConstantGains(tuple(tuned["gains"]), "oracle"), [scenario])[0]}
+
+    record["oracle"] = [cached_unit(units, f"oracle-{index}", lambda: oracle(index)) for index in range(len(held_out))]
     return record
 
 
@@ -473,13 +515,19 @@ def baseline_lines(record: dict, args) -> list:
         lines.append(f"| c = {pair[0]} mm, m = {pair[1]} kg | {untuned['val_cost']:.4f} | {iqm_ci(constant)} "
                      f"| {lookup['val_cost']:.4f} ± {lookup['val_se']:.4f} | {oracle['val_cost']:.4f} ± "
                      f"{oracle['val_se']:.4f} |")
-    sources = ", ".join(c["tuned"]["source"] for c in base["constant"])
+    def kept(units):
+        return ", ".join(unit["source"] for unit in units)
+
+    grid = [point for row in base["lookup"]["grid"] for point in row]
     lines += ["", f"Strong constant: {args['constant_tuner']}, {args['constant_budget']} evaluations of the mean "
-              f"training J over the training mix, per seed (kept: {sources}); lookup: {args['constant_tuner']} "
-              f"with {args['lookup_budget']} evaluations at each of the {len(LOOKUP_CLEARANCES_MM)} × "
-              f"{len(LOOKUP_PAYLOADS_KG)} grid points (clearance {LOOKUP_CLEARANCES_MM} mm × payload "
-              f"{LOOKUP_PAYLOADS_KG} kg), interpolated; oracle: {args['oracle_budget']} evaluations on each held-out "
-              "scenario's own training draws.", ""]
+              f"training J over the training mix, per seed (kept: {kept(c['tuned'] for c in base['constant'])}); "
+              f"lookup: {args['constant_tuner']} with {args['lookup_budget']} evaluations at each of the "
+              f"{len(LOOKUP_CLEARANCES_MM)} × {len(LOOKUP_PAYLOADS_KG)} grid points (clearance "
+              f"{LOOKUP_CLEARANCES_MM} mm × payload {LOOKUP_PAYLOADS_KG} kg), interpolated (kept: {kept(grid)}); "
+              f"oracle: {args['oracle_budget']} evaluations on each held-out scenario's own training draws (kept: "
+              f"{kept(o['tuned'] for o in base['oracle'])}). Every search starts at the untuned gains; each grid "
+              "point and oracle keeps the best, on its training draws, of its incumbent and every gain vector "
+              "already known (no PID, the paper's, each seed's constant; the oracle also the lookup's).", ""]
     return lines
 
 

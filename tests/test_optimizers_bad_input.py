@@ -152,6 +152,8 @@ def test_de_settings_are_checked_at_construction(settings, message):
     "name, settings, message",
     [
         ("cmaes", dict(sigma0=0.0), r"sigma0 must be a positive finite number"),
+        ("cmaes", dict(x0=[0.0, 99.0]), r"x0 must be one point of the box"),
+        ("cmaes", dict(x0=[0.0, 0.0, 0.0]), r"x0 must be one point of the box"),
         ("pso", dict(inertia=-0.5), r"inertia must be a positive finite number"),
         ("pso", dict(max_velocity=0.0), r"max_velocity must be a positive finite number"),
         ("nelder-mead", dict(initial_step=0.0), r"initial_step must be a positive finite number"),

@@ -51,6 +51,18 @@ def test_cmaes_restarts_after_convergence_and_logs_each_run():
     assert len(tuner.run_log) >= 1 and all(run["stop"] for run in tuner.run_log)
 
 
+def test_cmaes_first_run_starts_at_x0_and_its_restarts_at_random():
+    x0 = [1.0, -0.5, 2.0]
+    started = make("cmaes", bounds=BOX3, seed=1, budget=1000, x0=x0, sigma0=1e-3)
+    X = started.ask()
+    np.testing.assert_allclose(X.mean(axis=0), x0, atol=0.05)
+    started.tell(X, sphere(X))
+    default = make("cmaes", bounds=BOX3, seed=1, budget=1000, sigma0=1e-3)
+    assert np.abs(default.ask().mean(axis=0) - x0).max() > 0.5
+    started._start_run()  # a restart, as after pycma's stop
+    assert np.abs(started.ask().mean(axis=0) - x0).max() > 0.5
+
+
 @pytest.mark.parametrize("name", ["cmaes", "de", "nelder-mead"])
 def test_without_restarts_the_library_stop_ends_the_tuner(name):
     tuner = make(name, bounds=BOX3, seed=1, budget=100000, restarts=False)

@@ -195,3 +195,12 @@ def test_missing_tuner_library_is_named_when_the_tuner_is_built(name, package, m
     assert name in optimizers.available(), "registering does not need the library"
     with pytest.raises(ImportError, match=f"pip install {package}"):
         make(name, bounds=BOX3, seed=0, budget=10)
+
+
+def test_setting_names_lists_a_tuners_keyword_settings_and_names_an_unknown_tuner():
+    from optimizers.registry import setting_names
+
+    assert {"sigma0", "popsize", "x0"} <= set(setting_names("cmaes"))
+    assert "x0" not in setting_names("random")
+    with pytest.raises(ValueError, match="unknown tuner 'nope'"):
+        setting_names("nope")

@@ -79,8 +79,8 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
              "start_rows": _rows(0.95 + 0.01 * s, 4 if kind == "amortized" else 1)}
             for kind in ("amortized", "scheduler") for s in range(5)]
     return {"args": args, "runs": runs, "cpus": {"untuned": "znver4", "amortized-ppo-0": "znver4"},
-            "baselines": {"untuned": _rows(1.0), "constant": constants, "lookup": {"rows": _rows(0.93)},
-                          "oracle": [{"row": row} for row in _rows(0.9)]},
+            "baselines": {"untuned": _rows(1.0), "constant": constants, "lookup": {"rows": _rows(0.93), "grid": [[{"source": "tuner"}, {"source": "no-pid"}]] * 2},
+                          "oracle": [{"row": row, "tuned": {"source": "constant-1"}} for row in _rows(0.9)]},
             "sweep": {"ppo (amortized)": [{"sigma": 0.1, "summary": summary(policy_cost)},
                                           {"sigma": 0.3, "summary": summary(policy_cost + 0.1)}]},
             "scheduler_untuned": {"rows": _rows(1.02, 1)},
@@ -101,6 +101,7 @@ def test_the_report_answers_each_baseline_from_the_paired_ci(rl_study, tmp_path,
     assert "| ppo (amortized) | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
     assert "over the second half J moves by" in text
     assert "Every unit ran on one kind of CPU: znver4 (2 units)." in text
+    assert "interpolated (kept: tuner, no-pid, tuner, no-pid)" in text and "(kept: constant-1, constant-1" in text
     rl_study.plot_curves(record, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 0
 
@@ -156,14 +157,16 @@ def test_the_flatness_line_tells_a_falling_curve_from_a_flat_one(rl_study):
     assert "flat within the noise" in rl_study.flatness_line(runs(0.0))
 
 
-def test_every_tuned_baseline_is_also_scored_at_no_pid_and_the_paper_gains(rl_study, tmp_path, monkeypatch):
+def test_every_tuned_baseline_is_also_scored_at_every_gain_vector_the_study_already_knows(rl_study, tmp_path,
+                                                                                          monkeypatch):
     import baselines.rl.evaluate as evaluate
 
     calls = []
 
     def tune_constant(env_list, tuner, budget, seed, also=None, train_size=None):
         calls.append(also)
-        return {"source": "no-pid", "gains": [0.0, 0.0, 0.0], "train_cost": 1.0, "evaluations": budget, "wall_s": 0.0}
+        gains = [-1.0 - seed, 0.5, 10.0] if len(calls) == 1 else [0.0, 0.0, 0.0]  # seed 0 finds, seed 1 keeps no PID
+        return {"source": "tuner", "gains": gains, "train_cost": 0.9, "evaluations": budget, "wall_s": 0.0}
 
     monkeypatch.setattr(rl_study, "tune_constant", tune_constant)
     monkeypatch.setattr(evaluate, "evaluate_predictor", lambda predictor, scenarios, **kwargs: [
@@ -172,4 +175,22 @@ def test_every_tuned_baseline_is_also_scored_at_no_pid_and_the_paper_gains(rl_st
     rl_study.baselines(args, tmp_path)
     lookup_points = len(rl_study.LOOKUP_CLEARANCES_MM) * len(rl_study.LOOKUP_PAYLOADS_KG)
     assert len(calls) == 2 + lookup_points + len(rl_study.HELD_OUT)  # constants, grid points, oracles
-    assert all(also == rl_study.FIXED_CANDIDATES for also in calls)
+    constants, grid, oracles = calls[:2], calls[2:2 + lookup_points], calls[2 + lookup_points:]
+    assert all(also == rl_study.FIXED_CANDIDATES for also in constants)
+    known = {**rl_study.FIXED_CANDIDATES, "constant-0": (-1.0, 0.5, 10.0)}  # seed 1's no PID is there already
+    assert all(also == known for also in grid)
+    for also in oracles:  # and the lookup's gains at the oracle's scenario (every grid point: no PID here)
+        assert also == {**known, "lookup": (0.0, 0.0, 0.0)}
+
+
+def test_the_constant_searches_start_at_the_untuned_gains(rl_study, monkeypatch):
+    import optimizers
+
+    made = []
+    real_make = optimizers.make
+    monkeypatch.setattr(optimizers, "make", lambda *a, **k: made.append(k) or real_make(*a, **k))
+    tuned = rl_study.tune_constant([{"scenario": "short"}], "cmaes", 2, 0)
+    assert tuned["evaluations"] == 2
+    assert made[0]["x0"].tolist() == [0.5, 0.5, 0.5]  # no PID, the centre of the paper's box, in unit coordinates
+    assert made[0]["sigma0"] == rl_study.START_SIGMA0
+    assert rl_study.start_settings("random", None, rl_study.UNTUNED_GAINS) == {}

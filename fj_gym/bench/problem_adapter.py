@@ -59,6 +59,11 @@ class UnitBoxProblem:
         U = np.atleast_2d(np.asarray(U, dtype=float))
         return np.clip(self.low + U * self.width, self.gains_bounds[:, 0], self.gains_bounds[:, 1])
 
+    def to_unit(self, X) -> np.ndarray:
+        """Map gains-box points (n, d) onto the tuner's coordinates (the inverse of `to_gains`)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        return np.clip((X - self.low) / self.width, self.bounds[:, 0], self.bounds[:, 1])
+
     def unseen_mask(self, U) -> np.ndarray:
         X = self.to_gains(U)
         if hasattr(self.problem, "unseen_mask"):

@@ -50,6 +50,7 @@ import json
 import shutil
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -621,8 +622,8 @@ def write_report(record: dict, out: Path, png_name: str) -> Path:
 
 def cpu_lines(cpus: dict) -> list:
     """Which CPUs the units ran on (`units/cpus.json`); a warning where there are several."""
-    counts = {cpu: sum(value == cpu for value in cpus.values()) for cpu in sorted(set(cpus.values()))}
-    listed = ", ".join(f"{cpu} ({count} units)" for cpu, count in counts.items())
+    counts = Counter(cpus.values())
+    listed = ", ".join(f"{cpu} ({count} units)" for cpu, count in sorted(counts.items()))
     if len(counts) <= 1:
         return [f"Every unit ran on one kind of CPU: {listed or 'not recorded'}.", ""]
     return [f"**Mixed CPUs**: the units ran on {len(counts)} kinds of CPU: {listed}. Numba compiles for the host, "

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 from dataclasses import asdict, fields
 from pathlib import Path
 
@@ -121,9 +121,7 @@ def targets_lines(rows, known: dict) -> list:
 def provenance_warnings(rows) -> list:
     """Lines for the top of a report: rows from more than one commit, rows from uncommitted trees, rows
     from more than one kind of CPU (`host_cpu`; rows from before it was recorded count as one kind)."""
-    commits = defaultdict(int)
-    for row in rows:
-        commits[str(row.get("git_commit"))[:10]] += 1
+    commits = Counter(str(row.get("git_commit"))[:10] for row in rows)
     dirty = sum(row.get("git_dirty") is not False for row in rows)  # None: not recorded, not known clean
     warnings = []
     if len(commits) > 1:
@@ -133,9 +131,7 @@ def provenance_warnings(rows) -> list:
     if dirty:
         warnings.append(f"**Dirty trees**: {dirty} of {len(rows)} rows come from an uncommitted tree "
                         "(`git_dirty` true or not recorded): their code is not in any commit.")
-    cpus = defaultdict(int)
-    for row in rows:
-        cpus[str(row.get("host_cpu", "not recorded"))] += 1
+    cpus = Counter(str(row.get("host_cpu", "not recorded")) for row in rows)
     if len(cpus) > 1:
         listed = ", ".join(f"{cpu} ({count} rows)" for cpu, count in sorted(cpus.items()))
         warnings.append(f"**Mixed CPUs**: the rows were computed on {len(cpus)} kinds of CPU: {listed}. Numba "

@@ -93,7 +93,8 @@ class CMAES(AskTellTuner):
         try:
             return as_points_in_box(np.asarray(point, dtype=float).reshape(1, -1), self.bounds)[0]
         except (TypeError, ValueError) as error:
-            raise ValueError(f"{name} must be one point of the box ({self.dim} finite floats inside it): {error}") from None
+            raise ValueError(f"{name} must be one point of the box ({self.dim} finite floats inside it): "
+                             f"{error}") from None
 
     def _start_run(self) -> None:
         cma = require("cma", "cma", "cmaes")

@@ -15,10 +15,11 @@ first `--eval-draws` draws of its validation set:
    clearance × payload grid (`LOOKUP_CLEARANCES_MM` × `LOOKUP_PAYLOADS_KG`) and interpolated
    (`baselines.rl.lookup`); the *oracle*, gains tuned on each held-out scenario itself
    (`--oracle-budget`). Every search starts at the untuned gains (CMA-ES's `x0`, with a step of
-   `START_SIGMA0` box widths; its restarts start at random). Each grid point and oracle also scores every gain vector the study already knows
-   on its own training draws and keeps the best (`best_known_candidates`: the fixed candidates and
-   every seed's strong constant; the oracle also the lookup's gains at its scenario), so neither
-   ends worse, where it trains, than a constant.
+   `START_SIGMA0` box widths; its restarts start at random). Each grid point and oracle also
+   scores every gain vector the study already knows on its own training draws and keeps the best
+   (`best_known_candidates`: the fixed candidates and every seed's strong constant; the oracle
+   also the lookup's gains at its scenario), so neither ends worse, where it trains, than a
+   constant.
 2. **Training that cannot end below its start**: each policy starts at its seed's best constant
    (`baselines.rl.initial_policy`), with an exploration scale chosen by a sweep
    (`--sigmas`, one seed, `--sweep-timesteps`), keeps its best model on selection scenarios

@@ -79,7 +79,8 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
              "start_rows": _rows(0.95 + 0.01 * s, 4 if kind == "amortized" else 1)}
             for kind in ("amortized", "scheduler") for s in range(5)]
     return {"args": args, "runs": runs, "cpus": {"untuned": "znver4", "amortized-ppo-0": "znver4"},
-            "baselines": {"untuned": _rows(1.0), "constant": constants, "lookup": {"rows": _rows(0.93), "grid": [[{"source": "tuner"}, {"source": "no-pid"}]] * 2},
+            "baselines": {"untuned": _rows(1.0), "constant": constants,
+                          "lookup": {"rows": _rows(0.93), "grid": [[{"source": "tuner"}, {"source": "no-pid"}]] * 2},
                           "oracle": [{"row": row, "tuned": {"source": "constant-1"}} for row in _rows(0.9)]},
             "sweep": {"ppo (amortized)": [{"sigma": 0.1, "summary": summary(policy_cost)},
                                           {"sigma": 0.3, "summary": summary(policy_cost + 0.1)}]},

@@ -21,8 +21,9 @@ first `--eval-draws` draws of its validation set:
    also the lookup's gains at its scenario), so neither ends worse, where it trains, than a
    constant.
 2. **Training that cannot end below its start**: each policy starts at its seed's best constant
-   (`baselines.rl.initial_policy`), with an exploration scale chosen by a sweep
-   (`--sigmas`, one seed, `--sweep-timesteps`), keeps its best model on selection scenarios
+   (`baselines.rl.initial_policy`), with an exploration scale and a learning rate chosen by a
+   sweep (`--sigmas` × `--lr-scales`, one seed, `--sweep-timesteps`; ties among runs that all kept
+   their start broken by the curve's mean, `sweep_order`), keeps its best model on selection scenarios
    (`SELECTION`, disjoint from the held-out ones, on validation draws from `SELECTION_FIRST_DRAW`
    on, disjoint from the scored draws) that every learning-curve point, t = 0 included, is
    scored on; PPO and SAC (`--algos`), `--seeds` each. The training mix draws one clearance for
@@ -34,9 +35,10 @@ first `--eval-draws` draws of its validation set:
 4. **The gain scheduler** (gains every `--segment-s`), trained on `paper`'s training draws from
    the constant it starts at, against untuned and the constant with the same statistics; its
    best model is kept on validation draws the score never uses (from `SELECTION_FIRST_DRAW` on, as
-   for the amortized policy), its exploration scale from a sweep of its own (`--scheduler-sigmas`).
+   for the amortized policy), its exploration scale from a sweep of its own (`--scheduler-sigmas`,
+   × `--lr-scales`).
 
-Full run (about 9 h on 2 cores; resumes)::
+Full run (roughly 10-12 h on 2 cores; resumes)::
 
     NUMBA_NUM_THREADS=2 python scripts/rl_study.py
 
@@ -239,7 +241,7 @@ def _rows_of(value):
 UNIT_SETTINGS = ("scenario", "amortized_timesteps", "amortized_draws", "scheduler_timesteps", "segment_s", "n_envs",
                  "constant_tuner", "constant_budget", "lookup_budget", "oracle_budget", "eval_draws",
                  "selection_draws", "eval_every", "sigmas", "sweep_timesteps", "scheduler_sigmas",
-                 "scheduler_sweep_timesteps", "scheduler_eval_every")
+                 "scheduler_sweep_timesteps", "scheduler_eval_every", "lr_scales")
 
 
 def check_unit_settings(units: Path, args, commit: str | None) -> None:
@@ -322,9 +324,10 @@ def baselines(args, units: Path) -> dict:
     return record
 
 
-def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float, timesteps: int, out: Path) -> dict:
-    """One training run from `start_gains` with exploration `sigma`; its best model (on the selection
-    scenarios) scored on the held-out ones."""
+def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float, timesteps: int, out: Path,
+               learning_rate: float) -> dict:
+    """One training run from `start_gains` with exploration `sigma` and the optimiser's `learning_rate`;
+    its best model (on the selection scenarios) scored on the held-out ones."""
     from baselines.rl.evaluate import ConstantGains, NormalizedPolicy, evaluate_predictor
     from baselines.rl.train import TrainConfig, train
 
@@ -341,7 +344,8 @@ def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float,
     config = TrainConfig(algo=algo, mode=mode, out=str(out), seed=seed, timesteps=timesteps, n_envs=args.n_envs,
                          env_kwargs=env_kwargs, eval_scenarios=selection, eval_draws=args.selection_draws,
                          eval_first_draw=SELECTION_FIRST_DRAW, eval_every=eval_every, start_gains=tuple(start_gains),
-                         start_sigma=sigma, keep_best=True, progress=not args.no_progress)
+                         start_sigma=sigma, keep_best=True, progress=not args.no_progress,
+                         hyperparams_overrides={"learning_rate": learning_rate})
     machine = machine_record(args.n_envs)
     summary = train(config)
     policy = NormalizedPolicy.load(out, which="best")
@@ -354,7 +358,8 @@ def train_unit(args, algo: str, kind: str, seed: int, start_gains, sigma: float,
         # kept beside the runs now (the run folder need not outlive the session), copied into the
         # package at the end (`--ship-to`): writing tracked files mid-study would dirty the tree
         ship_policy(out, rows, Path(args.work) / "shipped" / SHIPPED[kind], kind)
-    return {"algo": algo, "kind": kind, "seed": seed, "sigma": sigma, "start_gains": list(start_gains),
+    return {"algo": algo, "kind": kind, "seed": seed, "sigma": sigma, "learning_rate": learning_rate,
+            "start_gains": list(start_gains),
             "summary": summary, "rows": rows, "start_rows": start_rows, "machine": machine}
 
 
@@ -380,28 +385,51 @@ def run_study(args) -> dict:
         for kind in args.kinds:
             if kind == "scheduler" and algo not in args.scheduler_algos:
                 continue
-            sigma = exploration_sweep(args, record, algo, kind, starts[kind][0], units, work)
+            chosen = exploration_sweep(args, record, algo, kind, starts[kind][0], units, work)
             timesteps = args.amortized_timesteps if kind == "amortized" else args.scheduler_timesteps
             for seed in range(args.seeds):
                 record["runs"].append(cached_unit(units, f"{kind}-{algo}-{seed}", lambda: train_unit(
-                    args, algo, kind, seed, starts[kind][seed], sigma, timesteps, work / f"{kind}-{algo}-{seed}")))
+                    args, algo, kind, seed, starts[kind][seed], chosen["sigma"], timesteps,
+                    work / f"{kind}-{algo}-{seed}", chosen["learning_rate"])))
     cpus = units / "cpus.json"
     record["cpus"] = json.loads(cpus.read_text()) if cpus.exists() else {}
     return record
 
 
-def exploration_sweep(args, record: dict, algo: str, kind: str, start_gains, units: Path, work: Path) -> float:
-    """One training run (seed SWEEP_SEED, from seed 0's start) per σ of the kind's sweep, kept in
-    record["sweep"]; the σ of the best selection J. The scheduler sweeps its own, smaller scales: a
-    per-segment σ of 0.1 already costs tens of J in one episode (baselines/rl/hyperparams/ppo.yml)."""
+def base_learning_rate(algo: str, kind: str) -> float:
+    """The optimiser's learning rate in the algorithm's YAML for that kind (baselines/rl/hyperparams)."""
+    from baselines.rl.train import load_hyperparams
+
+    return float(load_hyperparams(algo, "tuning" if kind == "amortized" else "scheduling")["learning_rate"])
+
+
+def sweep_order(run: dict) -> tuple:
+    """Best selection J first; then, where several runs kept their start (t = 0, the same J), the mean
+    selection J of the curve after t = 0: the setting whose training moves the policy least far from
+    where it is good."""
+    curve = run["summary"]["learning_curve"]
+    after_start = [point["val_cost"] for point in curve[1:]] or [curve[0]["val_cost"]]
+    return run["summary"]["best_selection_cost"], float(np.mean(after_start))
+
+
+def exploration_sweep(args, record: dict, algo: str, kind: str, start_gains, units: Path, work: Path) -> dict:
+    """One training run (seed SWEEP_SEED, from seed 0's start) per σ and learning-rate scale of the
+    kind's sweep, kept in record["sweep"]; the run first in `sweep_order`. The scheduler sweeps its own,
+    smaller scales: a per-segment σ of 0.1 already costs tens of J in one episode
+    (baselines/rl/hyperparams/ppo.yml). The learning rate is swept because Adam's step does not shrink
+    with a noisy gradient: at the YAML's rate the policy's mean walks away from the start."""
     sigmas, timesteps = ((args.sigmas, args.sweep_timesteps) if kind == "amortized"
                          else (args.scheduler_sigmas, args.scheduler_sweep_timesteps))
     label = algo if kind == "amortized" else f"scheduler-{algo}"  # the amortized units keep their names
-    sweep = [cached_unit(units, f"sweep-{label}-{sigma:g}", lambda: train_unit(
-        args, algo, kind, SWEEP_SEED, start_gains, sigma, timesteps, work / f"sweep-{label}-{sigma:g}"))
-        for sigma in sigmas]
+    base = base_learning_rate(algo, kind)
+    sweep = []
+    for sigma in sigmas:
+        for learning_rate in (float(f"{base * scale:.6g}") for scale in args.lr_scales):
+            name = f"sweep-{label}-{sigma:g}-lr{learning_rate:g}"
+            sweep.append(cached_unit(units, name, lambda: train_unit(
+                args, algo, kind, SWEEP_SEED, start_gains, sigma, timesteps, work / name, learning_rate)))
     record["sweep"][f"{algo} ({kind})"] = sweep
-    return min(sweep, key=lambda run: run["summary"]["best_selection_cost"])["sigma"]
+    return min(sweep, key=sweep_order)
 
 
 def scheduler_constant(args, seed: int) -> dict:
@@ -547,7 +575,8 @@ def policy_lines(record: dict, args, algo: str) -> list:
     below_start = sum(p > c for p, c in zip(policy, constant))
     return [f"## Amortized {algo.upper()} policy", "",
             f"{len(runs)} seeds, {runs[0]['summary']['timesteps']:,} steps each, from its seed's strong constant "
-            f"with exploration σ = {runs[0]['sigma']:g} (the sweep below); its best model on the selection scenarios "
+            f"with exploration σ = {runs[0]['sigma']:g} and learning rate {runs[0]['learning_rate']:g} (the sweep "
+            "below); its best model on the selection scenarios "
             f"scored on the held-out ones. Mean J over the four held-out scenarios: IQM over seeds {iqm_ci(policy)}.", "",
             "| against | per-seed paired difference (policy − baseline): verdict, mean [95% CI] |", "|---|---|",
             f"| (a) untuned | {verdict_cell(policy, fixed['untuned'])} |",
@@ -561,14 +590,24 @@ def policy_lines(record: dict, args, algo: str) -> list:
 
 def sweep_lines(record: dict) -> list:
     lines = ["## Exploration sweep", "",
-             f"One seed ({SWEEP_SEED}) per σ, from seed 0's constant; best selection J (t = 0 is the start):", "",
-             "| algorithm | σ | best selection J | at step | start (t = 0) |", "|---|---|---|---|---|"]
+             f"One seed ({SWEEP_SEED}) per σ and learning rate, from seed 0's constant; best selection J (t = 0 is "
+             "the start) and the curve's mean selection J after t = 0. The seeds train with the first row in that "
+             "order (**bold**).", "",
+             "| algorithm | σ | learning rate | best selection J | at step | start (t = 0) | mean J after t = 0 |",
+             "|---|---|---|---|---|---|---|"]
+    notes = []
     for label, sweep in record["sweep"].items():
+        chosen = min(sweep, key=sweep_order)
         for run in sweep:
-            summary = run["summary"]
-            lines.append(f"| {label} | {run['sigma']:g} | {summary['best_selection_cost']:.4f} | "
-                         f"{summary['best_timesteps']:,} | {summary['learning_curve'][0]['val_cost']:.4f} |")
-    return lines + [""]
+            summary, mark = run["summary"], "**" if run is chosen else ""
+            lines.append(f"| {label} | {mark}{run['sigma']:g}{mark} | {mark}{run['learning_rate']:g}{mark} | "
+                         f"{summary['best_selection_cost']:.4f} | {summary['best_timesteps']:,} | "
+                         f"{summary['learning_curve'][0]['val_cost']:.4f} | {sweep_order(run)[1]:.4f} |")
+        if all(run["summary"]["best_timesteps"] == 0 for run in sweep):
+            notes.append(f"{label}: **no setting of the sweep found a model better than its start** on the "
+                         "selection draws; the seeds' settings are those whose curve stays closest to the start "
+                         "(the mean after t = 0).")
+    return lines + [""] + [f"- {note}" for note in notes] + ([""] if notes else [])
 
 
 def scheduler_lines(record: dict, args) -> list:
@@ -579,7 +618,8 @@ def scheduler_lines(record: dict, args) -> list:
              f"Gains every {args['segment_s']} s, trained on `{args['scenario']}`'s training draws from the seed's "
              f"best constant of `{args['scenario']}` ({args['constant_tuner']}, {args['constant_budget']} evaluations); "
              f"best model on validation draws {SELECTION_FIRST_DRAW}-{SELECTION_FIRST_DRAW + args['selection_draws'] - 1}, "
-             f"scored on draws 0-{args['eval_draws'] - 1}; exploration σ = {runs[0]['sigma']:g} (its sweep above). "
+             f"scored on draws 0-{args['eval_draws'] - 1}; exploration σ = {runs[0]['sigma']:g}, learning rate "
+             f"{runs[0]['learning_rate']:g} (its sweep above). "
              "Untuned is measured in scheduling mode on the same draws.", "",
              "| algorithm | IQM J [95% CI] | vs untuned | vs its constant (start) | throughput |", "|---|---|---|---|---|"]
     for algo in sorted({r["algo"] for r in runs}):
@@ -666,7 +706,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--amortized-draws", type=int, default=256)
     parser.add_argument("--scheduler-timesteps", type=int, default=50_000)
     parser.add_argument("--sweep-timesteps", type=int, default=4_096)
-    parser.add_argument("--sigmas", default="0.05,0.15,0.3", help="exploration scales of the amortized sweep")
+    parser.add_argument("--sigmas", default="0.02,0.05,0.15", help="exploration scales of the amortized sweep")
+    parser.add_argument("--lr-scales", default="1,0.1",
+                        help="learning rates of every sweep, as multiples of the algorithm's YAML rate")
     parser.add_argument("--scheduler-sigmas", default="0.02,0.05,0.1", help="exploration scales of the scheduler's sweep")
     parser.add_argument("--scheduler-sweep-timesteps", type=int, default=16_384)
     parser.add_argument("--segment-s", type=float, default=0.1)
@@ -701,7 +743,7 @@ def parse_args(argv=None):
     args.algos = [name for name in args.algos.split(",") if name]
     args.scheduler_algos = [name for name in args.scheduler_algos.split(",") if name]
     args.kinds = [name for name in args.kinds.split(",") if name]
-    for name in ("sigmas", "scheduler_sigmas"):
+    for name in ("sigmas", "scheduler_sigmas", "lr_scales"):
         text = getattr(args, name)
         try:
             values = [float(value) for value in text.split(",") if value]

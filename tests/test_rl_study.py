@@ -44,6 +44,7 @@ def test_a_units_folder_refuses_other_settings_and_another_commit(rl_study, tmp_
     (["--sigmas", "0"], "--sigmas: expected positive numbers"),
     (["--constant-budget", "0"], "--constant-budget: expected an integer >= 1"),
     (["--scheduler-sigmas", "0.05,-1"], "--scheduler-sigmas: expected positive numbers"),
+    (["--lr-scales", "1,0"], "--lr-scales: expected positive numbers"),
     (["--eval-draws", "49"], "--eval-draws: at most 48 (the selection draws start there)")])
 def test_bad_arguments_are_named(rl_study, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:
@@ -74,7 +75,8 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
 
     constants = [{"seed": s, "tuned": {"source": "tuner", "gains": [1.0, 2.0, 3.0]}, "rows": _rows(0.95 + 0.01 * s)}
                  for s in range(5)]
-    runs = [{"algo": "ppo", "kind": kind, "seed": s, "sigma": 0.1, "summary": summary(policy_cost),
+    runs = [{"algo": "ppo", "kind": kind, "seed": s, "sigma": 0.1, "learning_rate": 3e-4,
+             "summary": summary(policy_cost),
              "rows": _rows(policy_cost + 0.01 * s, 4 if kind == "amortized" else 1),
              "start_rows": _rows(0.95 + 0.01 * s, 4 if kind == "amortized" else 1)}
             for kind in ("amortized", "scheduler") for s in range(5)]
@@ -82,8 +84,9 @@ def synthetic_record(rl_study, policy_cost: float) -> dict:
             "baselines": {"untuned": _rows(1.0), "constant": constants,
                           "lookup": {"rows": _rows(0.93), "grid": [[{"source": "tuner"}, {"source": "no-pid"}]] * 2},
                           "oracle": [{"row": row, "tuned": {"source": "constant-1"}} for row in _rows(0.9)]},
-            "sweep": {"ppo (amortized)": [{"sigma": 0.1, "summary": summary(policy_cost)},
-                                          {"sigma": 0.3, "summary": summary(policy_cost + 0.1)}]},
+            "sweep": {"ppo (amortized)": [{"sigma": 0.1, "learning_rate": 3e-4, "summary": summary(policy_cost)},
+                                          {"sigma": 0.3, "learning_rate": 3e-4,
+                                           "summary": summary(policy_cost + 0.1)}]},
             "scheduler_untuned": {"rows": _rows(1.02, 1)},
             "scheduler_constant": [{"rows": _rows(0.95 + 0.01 * s, 1)} for s in range(5)]}
 
@@ -99,7 +102,9 @@ def test_the_report_answers_each_baseline_from_the_paired_ci(rl_study, tmp_path,
     assert "| (a) untuned | better, " in text or policy_cost > 1.0
     worse_seeds = 5 if policy_cost > 0.95 else 0
     assert f"Seeds that end worse than their start on the held-out scenarios: {worse_seeds} of 5" in text
-    assert "| ppo (amortized) | 0.1 |" in text and "## Gain scheduler" in text and "env steps/s" in text
+    assert "| ppo (amortized) | **0.1** | **0.0003** |" in text and "| ppo (amortized) | 0.3 | 0.0003 |" in text
+    assert "## Gain scheduler" in text and "env steps/s" in text and "learning rate 0.0003" in text
+    assert "no setting of the sweep found a model better than its start" not in text
     assert "over the second half J moves by" in text
     assert "Every unit ran on one kind of CPU: znver4 (2 units)." in text
     assert "interpolated (kept: tuner, no-pid, tuner, no-pid)" in text and "(kept: constant-1, constant-1" in text
@@ -195,3 +200,25 @@ def test_the_constant_searches_start_at_the_untuned_gains(rl_study, monkeypatch)
     assert made[0]["x0"].tolist() == [0.5, 0.5, 0.5]  # no PID, the centre of the paper's box, in unit coordinates
     assert made[0]["sigma0"] == rl_study.START_SIGMA0
     assert rl_study.start_settings("random", None, rl_study.UNTUNED_GAINS) == {}
+
+
+def _sweep_run(sigma, curve_costs, best_at=0):
+    curve = [{"timesteps": 512 * i, "val_cost": cost} for i, cost in enumerate(curve_costs)]
+    return {"sigma": sigma, "learning_rate": 3e-4,
+            "summary": {"learning_curve": curve, "best_timesteps": 512 * best_at,
+                        "best_selection_cost": curve_costs[best_at]}}
+
+
+def test_the_sweep_picks_the_best_model_then_the_curve_that_stays_closest(rl_study):
+    improving = _sweep_run(0.3, [0.9, 1.2, 0.85], best_at=2)
+    kept_a, kept_b = _sweep_run(0.05, [0.9, 1.1, 1.05]), _sweep_run(0.02, [0.9, 0.95, 0.92])
+    assert min([kept_a, improving, kept_b], key=rl_study.sweep_order) is improving
+    assert min([kept_a, kept_b], key=rl_study.sweep_order) is kept_b  # ties broken by the curve, not list order
+
+
+def test_the_report_says_when_no_setting_of_the_sweep_left_its_start(rl_study, tmp_path):
+    record = synthetic_record(rl_study, 1.1)
+    record["sweep"] = {"ppo (amortized)": [_sweep_run(0.05, [0.9, 1.1, 1.05]), _sweep_run(0.02, [0.9, 0.95, 0.92])]}
+    text = rl_study.write_report(record, tmp_path, "curves.png").read_text()
+    assert "ppo (amortized): **no setting of the sweep found a model better than its start**" in text
+    assert "| ppo (amortized) | **0.02** | **0.0003** | 0.9000 | 0 | 0.9000 | 0.9350 |" in text

@@ -183,6 +183,19 @@ def test_list_shows_tuners_scenarios_and_plans():
     assert process.returncode == 0, stderr
     for name in ("afsa", "raising", "clearance-0.25", "paper-per-joint", "quick (default)", "budgets"):
         assert name in stdout, name
+    assert "measured on znver3" in stdout and "--calibrate times this machine" in stdout
+
+
+def test_plan_times_follow_the_rates_and_a_calibration_measures_them():
+    paper = plans.PLANS["paper"]
+    reference = plans.estimated_wall_s(paper)
+    doubled = plans.CostRates(2 * plans.EVALUATION_WALL_S, 2 * plans.VALIDATION_DRAW_WALL_S, "twice as slow")
+    assert plans.estimated_wall_s(paper, rates=doubled) == pytest.approx(2 * reference)
+    rates = plans.measure_rates(evaluations=1, draws=1, scenario="short", where="in a test")
+    assert 0 < rates.evaluation_s < 60 and 0 < rates.validation_draw_s < 60
+    assert rates.source == "measured in a test (`short`, 1 evaluations and 1 draws)"
+    with pytest.raises(ValueError, match="evaluations, draws"):
+        plans.measure_rates(evaluations=0)
 
 
 def _has_dask() -> bool:

@@ -40,7 +40,9 @@ class _Parser(argparse.ArgumentParser):
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="fj-bench", description="Equal-budget tuner benchmark on held-out scenarios.")
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
-    commands.add_parser("list", help="registered tuners, scenarios and plans")
+    listing = commands.add_parser("list", help="registered tuners, scenarios and plans")
+    listing.add_argument("--calibrate", action="store_true",
+                         help="time this machine first (about 10 s once compiled) and estimate plan times from it")
     run = commands.add_parser("run", help="run a plan (resumes a partial runs.jsonl in --out)")
     run.add_argument("plan", nargs="?", default=plans.DEFAULT_PLAN, help=f"plan name (default {plans.DEFAULT_PLAN})")
     run.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (replaces the plan's)")
@@ -134,7 +136,13 @@ def _dask_client(args):
         raise
 
 
-def command_list() -> int:
+def command_list(calibrate: bool = False) -> int:
+    from .runner import host_cpu
+
+    rates = plans.MEASURED_RATES
+    if calibrate:
+        print("timing this machine on `paper` (a first run compiles the simulator: minutes)...", flush=True)
+        rates = plans.measure_rates(where=f"on this {host_cpu()}")
     tuners = plans.available_tuners()
     print("tuners:    " + ", ".join(tuners))
     for name, modules in plans.skipped_tuners().items():
@@ -143,10 +151,11 @@ def command_list() -> int:
     print("scenarios:")
     for factory in plans.PROBLEM_FACTORIES.values():
         print(f"  {factory.name:24s} {factory.description}")
-    print("plans:")
+    print(f"plans (times at {rates.evaluation_s:.2f} s an evaluation and {rates.validation_draw_s:.2f} s a held-out "
+          f"draw, {rates.source}{'' if calibrate else '; --calibrate times this machine'}):")
     for plan in plans.PLANS.values():
         default = " (default)" if plan.name == plans.DEFAULT_PLAN else ""
-        estimate = plans.estimated_wall_s(plan)
+        estimate = plans.estimated_wall_s(plan, rates=rates)
         took = ("" if estimate is None else f" [about {estimate / 60:.0f} min" if estimate < 3600
                 else f" [about {estimate / 3600:.1f} h")
         took += " with 2 workers on 2 cores]" if took else ""
@@ -317,7 +326,7 @@ def main(argv=None) -> int:
     try:
         args = _parser().parse_args(argv)
         if args.command == "list":
-            return command_list()
+            return command_list(args.calibrate)
         if args.command == "report":
             return command_report(args)
         if args.command == "paper":

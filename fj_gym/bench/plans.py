@@ -22,14 +22,16 @@ members) from 5 max(5, d); PSO and CMA-ES (2 members) from 10; Nelder-Mead (a si
 points) from 5 (d + 1); ``ppo-tuner`` (a rollout of 2) from 8. `unlisted` names what a plan
 leaves out, and `fj-bench list` and the report say so.
 
-Plan times: `estimated_wall_s` from the measured cost of one charged
-evaluation (the mean J over K = 8 training draws) and of one held-out draw in a
-bench worker, with two workers on this 2-core machine (`fj-bench list` prints
-them).
+Plan times: `estimated_wall_s` from the cost of one charged evaluation (the mean J over K = 8
+training draws) and of one held-out draw in a bench worker (`CostRates`), with two workers on a
+2-core machine. `fj-bench list` prints them at the rates measured once (`MEASURED_RATES`, on the
+CPU it names); `fj-bench list --calibrate` times this machine first (`measure_rates`), since one
+CPU runs the simulator about twice as fast as another.
 """
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -153,6 +155,23 @@ def listed_budgets(plan: "Plan", tuner: str, scenario: str, budgets=None) -> lis
 #: 2.24 and 0.31 (32 draws a point there, where the long plans validate 128).
 EVALUATION_WALL_S = 2.45
 VALIDATION_DRAW_WALL_S = 0.46
+
+
+@dataclass(frozen=True)
+class CostRates:
+    """What one bench worker spends on one charged evaluation (`evaluation_s` [s]) and on one held-out
+    draw (`validation_draw_s` [s]), and where the figures come from (`source`)."""
+
+    evaluation_s: float
+    validation_draw_s: float
+    source: str
+
+
+MEASURED_RATES = CostRates(EVALUATION_WALL_S, VALIDATION_DRAW_WALL_S,
+                           "measured on znver3 (results/bench/best-known, 1,000-evaluation rows)")
+#: the scenario and the gains `measure_rates` times: the long plans' scenario, near no PID (an episode
+#: that neither diverges early nor saturates; a tuner's first points cost about as much)
+CALIBRATION_SCENARIO = "paper"
 #: held-out draws of an env scenario when a plan does not say (fj_gym.task.scenario_sets)
 DEFAULT_VALIDATION_SIZE = 128
 
@@ -392,8 +411,38 @@ def skipped_tuners() -> dict:
     return {name: modules for name, modules in missing.items() if modules}
 
 
-def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
-    """Wall time of ``plan`` from `EVALUATION_WALL_S` and `VALIDATION_DRAW_WALL_S` [s]; None for the
+def measure_rates(evaluations: int = 2, draws: int = 8, scenario: str = CALIBRATION_SCENARIO,
+                  where: str = "here") -> CostRates:
+    """This machine's `CostRates`: ``evaluations`` charged evaluations and one validation of ``draws``
+    held-out draws of ``scenario``, timed in this process's CPU seconds at points near no PID (a bench
+    worker runs on one thread, so on an otherwise idle machine its wall is its CPU, and a busy machine
+    does not inflate the figures), after one untimed evaluation and validation have loaded the compiled
+    code and simulated the draws' no-PID baselines (a bench cell pays those once too). About 20 CPU
+    seconds once compiled. ``where`` names the machine in the rates' `source`."""
+    if evaluations < 1 or draws < 1:
+        raise ValueError(f"evaluations, draws: expected >= 1, got {evaluations}, {draws}")
+    problem = PROBLEM_FACTORIES[scenario].make_problem(evaluations + 1, 0, validation_size=draws)
+    try:
+        low, high = problem.bounds[:, 0], problem.bounds[:, 1]
+        # distinct points (the problem answers a repeated one from its cache), each within 1e-3 of no PID
+        offsets = 1e-4 * np.arange(evaluations + 3)[:, None] * np.ones(problem.dim)
+        points = np.clip(offsets, low, high)
+        problem.evaluate(points[:1])
+        problem.validate(points[1])
+        started = time.process_time()
+        problem.evaluate(points[2:2 + evaluations])
+        evaluation_s = (time.process_time() - started) / evaluations
+        started = time.process_time()
+        problem.validate(points[2 + evaluations])
+        validation_draw_s = (time.process_time() - started) / draws
+    finally:
+        problem.close()
+    return CostRates(evaluation_s, validation_draw_s,
+                     f"measured {where} (`{scenario}`, {evaluations} evaluations and {draws} draws)")
+
+
+def estimated_wall_s(plan: Plan, workers: int = 2, rates: CostRates = MEASURED_RATES) -> float | None:
+    """Wall time of ``plan`` at ``rates`` [s] with ``workers`` cells at a time; None for the
     analytic toy scenarios. Counts every checkpoint as validated (an unchanged incumbent is validated
     once, so this is an upper bound on that part), one more point per run of a tuner that reports
     points beside its incumbent (`reports_points`), and every registered tuner when the plan names
@@ -401,13 +450,13 @@ def estimated_wall_s(plan: Plan, workers: int = 2) -> float | None:
     if any(scenario.startswith("toy") for scenario in plan.scenarios):
         return None
     draws = plan.validation_size or DEFAULT_VALIDATION_SIZE
-    point_s = draws * VALIDATION_DRAW_WALL_S
+    point_s = draws * rates.validation_draw_s
     total = 0.0
     for scenario in plan.scenarios:
         for tuner in plan.tuner_names():
             for run in tuner_runs(listed_budgets(plan, tuner, scenario), tuner, scenario_dim(scenario)):
                 points = len(run.checkpoints) + reports_points(tuner)
-                total += len(plan.seeds) * (EVALUATION_WALL_S * run.budget + point_s * points)
+                total += len(plan.seeds) * (rates.evaluation_s * run.budget + point_s * points)
         total += len(plan.references) * point_s
     return total / workers
 

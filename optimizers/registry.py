@@ -58,6 +58,13 @@ def make(name: str, bounds, seed: int, budget: int | None = None, **settings):
     return factory(bounds=bounds, seed=seed, budget=budget, **settings)
 
 
+def factory(name: str) -> Callable | None:
+    """The factory registered as ``name`` (a tuner class or function: its defaults, `requires`,
+    `anytime_from`, `reported_points`), or None when no tuner has that name."""
+    load_builtins()
+    return _TUNERS.get(name)
+
+
 def setting_names(name: str) -> tuple[str, ...]:
     """The settings (keyword-only constructor arguments) tuner ``name`` accepts, e.g. CMA-ES's ``x0``."""
     import inspect

@@ -204,3 +204,11 @@ def test_setting_names_lists_a_tuners_keyword_settings_and_names_an_unknown_tune
     assert "x0" not in setting_names("random")
     with pytest.raises(ValueError, match="unknown tuner 'nope'"):
         setting_names("nope")
+
+
+def test_factory_gives_the_registered_tuner_or_none():
+    from optimizers.registry import factory
+
+    tuner = make("cmaes", bounds=BOX3, seed=0, budget=10)
+    assert isinstance(tuner, factory("cmaes"))
+    assert factory("nope") is None

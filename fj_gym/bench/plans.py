@@ -87,9 +87,9 @@ def min_budget(tuner: str, dim: int) -> int:
 def anytime_from(tuner: str, dim: int) -> int | None:
     """The budget from which ``tuner``'s moves no longer depend on its budget on a ``dim``-D problem
     (`optimizers.interfaces.AskTellTuner.anytime_from`); None for a horizon tuner or one that does not say."""
-    from optimizers.registry import _TUNERS  # the registered factory, for its declaration
+    from optimizers.registry import factory
 
-    declared = getattr(_TUNERS.get(tuner), "anytime_from", None)
+    declared = getattr(factory(tuner), "anytime_from", None)
     return declared(dim) if callable(declared) else None
 
 
@@ -465,11 +465,11 @@ def reports_points(tuner: str) -> bool:
     """Whether ``tuner`` reports points beside its incumbent (`AskTellTuner.reported_points`), each
     validated with it."""
     from optimizers.interfaces import AskTellTuner
-    from optimizers.registry import _TUNERS
+    from optimizers.registry import factory
 
-    factory = _TUNERS.get(tuner)
-    own = getattr(factory, "reported_points", AskTellTuner.reported_points)
-    return isinstance(factory, type) and own is not AskTellTuner.reported_points
+    registered = factory(tuner)
+    own = getattr(registered, "reported_points", AskTellTuner.reported_points)
+    return isinstance(registered, type) and own is not AskTellTuner.reported_points
 
 
 def checkpoints(budget: int) -> list:

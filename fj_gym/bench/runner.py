@@ -173,10 +173,10 @@ def plan_cells(plan: plans.Plan, *, tuners=None, scenarios=None, seeds=None, bud
 
 def tuner_settings(name: str, overrides: dict) -> dict:
     """The tuner's keyword settings: its constructor defaults updated by ``overrides`` (JSON-safe)."""
-    from optimizers.registry import _TUNERS  # the registered factory, for its defaults
+    from optimizers.registry import factory as registered_factory
 
     settings = {}
-    factory = _TUNERS.get(name)
+    factory = registered_factory(name)
     if factory is not None:
         for parameter in inspect.signature(factory).parameters.values():
             if parameter.kind is parameter.KEYWORD_ONLY and parameter.default is not parameter.empty:

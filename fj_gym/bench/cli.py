@@ -42,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
     listing = commands.add_parser("list", help="registered tuners, scenarios and plans")
     listing.add_argument("--calibrate", action="store_true",
-                         help="time this machine first (about 10 s once compiled) and estimate plan times from it")
+                         help="time this machine first (about 20 CPU s once compiled) and estimate plan times from it")
     run = commands.add_parser("run", help="run a plan (resumes a partial runs.jsonl in --out)")
     run.add_argument("plan", nargs="?", default=plans.DEFAULT_PLAN, help=f"plan name (default {plans.DEFAULT_PLAN})")
     run.add_argument("--seeds", type=int, help="number of seeds 0..N-1 (replaces the plan's)")
